@@ -1,0 +1,122 @@
+"""Make the parametric result of a chop in a FreeCAD document: a Chop, its CutPlanes, its Pieces.
+
+A failed or cancelled chop removes everything it added, so the document is left as it was."""
+
+import json
+import time
+
+import numpy as np
+
+import FreeCAD as App
+
+from ..core.part import prepare_mesh
+from ..core.search import SearchSettings, search
+from . import features, shapes
+
+
+class ChopError(RuntimeError):
+    """The chop could not be completed; the message says why."""
+
+
+def source_solid(obj):
+    """The solid(s) of a document object that can be chopped, or ShapeError saying why not."""
+    shape = getattr(obj, "Shape", None)
+    if shape is None or shape.isNull():
+        raise shapes.ShapeError(f"'{obj.Label}' has no shape to chop; select a solid")
+    return shapes.validated_solid(shape, f"'{obj.Label}'")
+
+
+def plan_for(shape, settings, progress=None, should_stop=None):
+    """Run the search on a tessellation of the solid. The printer is shrunk by the tessellation's
+    chord error on each side, so that a piece that fits as a mesh also fits as a B-rep."""
+    deflection = shapes.search_deflection(shape)
+    vertices, faces = shapes.tessellate(shape, deflection)
+    mesh = prepare_mesh(vertices, faces)
+    margin = 2 * deflection
+    printer = np.asarray(settings.printer, float) - margin
+    searched = SearchSettings(**{**settings.__dict__, "printer": tuple(printer)})
+    plan = search(mesh, searched, progress, should_stop)
+    return plan, {"triangles": int(len(mesh.faces)), "deflection_mm": deflection}
+
+
+def build(doc, source_obj, plan, settings):
+    """Add the Chop, its planes and its pieces for ``plan`` and recompute. Returns the Chop."""
+    added = []
+    try:
+        chop = _add(doc, added, "App::FeaturePython", "Chop", features.Chop)
+        chop.Label = f"{source_obj.Label} chopped"
+        chop.Source = source_obj
+        chop.PrinterX, chop.PrinterY, chop.PrinterZ = (float(v) for v in settings.printer)
+        chop.BeamWidth = int(settings.beam_width)
+        chop.PlaneSpacing = float(settings.plane_spacing)
+        chop.WeightPart = float(settings.weights.get("part", 0.0))
+        chop.WeightUtil = float(settings.weights.get("util", 0.0))
+        chop.Plan = json.dumps(plan.to_dict())
+        size = 1.2 * source_obj.Shape.BoundBox.DiagonalLength
+        planes = []
+        for k, cut in enumerate(plan.cuts):
+            plane = _add(doc, added, "Part::FeaturePython", "CutPlane", features.CutPlane)
+            plane.Label = f"Cut {k + 1}"
+            plane.Chop, plane.Splits, plane.Size = chop, cut.part, size
+            n = App.Vector(*cut.normal)
+            plane.Placement = App.Placement(n * cut.offset, App.Rotation(features.Z, n))
+            planes.append(plane)
+        for number, leaf in enumerate(plan.leaves, 1):
+            piece = _add(doc, added, "Part::FeaturePython", "Piece", features.Piece)
+            piece.Label = f"Piece {number}"
+            path = plan.path(leaf)
+            piece.Chop = chop
+            piece.Cuts = [planes[k] for k, _ in path]
+            piece.Sides = [side for _, side in path]
+            if leaf in plan.print_frames:
+                piece.SearchFrame = [float(v) for v in np.ravel(plan.print_frames[leaf])]
+        doc.recompute()
+        broken = [o.Label for o in added if "Invalid" in o.State or "Error" in o.State]
+        if broken:
+            raise ChopError(f"recompute failed for {', '.join(broken)}")
+        return chop
+    except BaseException:
+        for obj in reversed(added):
+            doc.removeObject(obj.Name)
+        raise
+
+
+def pieces_of(chop):
+    """The chop's Piece objects in plan order."""
+    found = [o for o in chop.InList if _is(o, features.Piece)]
+    return sorted(found, key=lambda o: o.Name)
+
+
+def planes_of(chop):
+    found = [o for o in chop.InList if _is(o, features.CutPlane)]
+    return sorted(found, key=lambda o: o.Name)
+
+
+def chop_selected(doc, source_obj, settings=None, progress=None, should_stop=None):
+    """Chop a document object with the given (default: 200 mm cube printer) settings. Returns the
+    Chop; the source object is hidden in the GUI, never modified."""
+    settings = settings or SearchSettings(printer=(200.0, 200.0, 200.0))
+    shape = source_solid(source_obj)
+    started = time.perf_counter()
+    plan, _ = plan_for(shape, settings, progress, should_stop)
+    chop = build(doc, source_obj, plan, settings)
+    App.Console.PrintMessage(f"Chopper: {len(plan.leaves)} pieces in "
+                             f"{time.perf_counter() - started:.1f} s\n")
+    if App.GuiUp:
+        source_obj.ViewObject.Visibility = False
+    return chop
+
+
+def _add(doc, added, kind, name, proxy_class):
+    obj = doc.addObject(kind, name)
+    added.append(obj)
+    proxy_class(obj)
+    if App.GuiUp:
+        from ..gui.view_providers import attach
+        attach(obj)
+    return obj
+
+
+def _is(obj, proxy_class):
+    proxy = getattr(obj, "Proxy", None)
+    return isinstance(proxy, proxy_class)

@@ -1,0 +1,135 @@
+"""Document features (Part::FeaturePython / App::FeaturePython proxies).
+
+Documents store these classes by module path: ``ChopperWorkbench.cad.features.<Class>``. Never
+rename this module or the classes; if one must move, leave an alias here.
+
+Dependencies point one way so that FreeCAD sees no cycle: Piece → CutPlane → Chop → Source, and
+Piece → Chop. The tree nesting under the Chop is drawn by its view provider (claimChildren)."""
+
+import json
+
+import numpy as np
+
+import FreeCAD as App
+import Part
+
+from . import shapes
+
+Z = App.Vector(0, 0, 1)
+
+
+class Proxy:
+    """Common proxy behaviour: JSON-only state (0.20 pickles via __getstate__, 1.x via dumps),
+    and properties declared in one table so documents from older versions get new ones on
+    restore."""
+
+    TYPE = ""
+    # [(type, name, group, tooltip, default or None, editor mode)]
+    PROPERTIES = ()
+
+    def __init__(self, obj):
+        obj.Proxy = self
+        self.ensure_properties(obj)
+
+    def ensure_properties(self, obj):
+        for kind, name, group, tip, default, mode in self.PROPERTIES:
+            if name not in obj.PropertiesList:
+                obj.addProperty(kind, name, group, tip)
+                if default is not None:
+                    setattr(obj, name, default)
+            obj.setEditorMode(name, mode)
+
+    def onDocumentRestored(self, obj):
+        self.ensure_properties(obj)
+
+    def dumps(self):
+        return {"type": self.TYPE}
+
+    def loads(self, state):
+        return None
+
+    __getstate__ = dumps
+    __setstate__ = loads
+
+
+class Chop(Proxy):
+    """The settings and search result of one chop of one source object."""
+    TYPE = "Chopper::Chop"
+    PROPERTIES = (
+        ("App::PropertyLink", "Source", "Chop", "The object that was chopped (never modified)", None, 0),
+        ("App::PropertyLength", "PrinterX", "Printer", "Build volume, X", 200.0, 0),
+        ("App::PropertyLength", "PrinterY", "Printer", "Build volume, Y", 200.0, 0),
+        ("App::PropertyLength", "PrinterZ", "Printer", "Build volume, Z", 200.0, 0),
+        ("App::PropertyInteger", "BeamWidth", "Search", "Trees kept at each step of the beam search", 4, 0),
+        ("App::PropertyLength", "PlaneSpacing", "Search", "Distance between candidate cut offsets", 5.0, 0),
+        ("App::PropertyFloat", "WeightPart", "Search", "α_part: weight of the part-count objective", 1.0, 0),
+        ("App::PropertyFloat", "WeightUtil", "Search", "α_util: weight of the utilization objective", 0.05, 0),
+        ("App::PropertyString", "Plan", "Result", "The search's plan (JSON)", None, 1),
+    )
+
+    def execute(self, obj):
+        pass  # the search runs from a command, not on recompute: it would change the tree itself
+
+    @staticmethod
+    def printer(obj):
+        return np.array([obj.PrinterX.Value, obj.PrinterY.Value, obj.PrinterZ.Value])
+
+
+class CutPlane(Proxy):
+    """One cut of the BSP: the plane through Placement.Base normal to the placement's Z axis.
+    Moving it and recomputing re-cuts the pieces on either side."""
+    TYPE = "Chopper::CutPlane"
+    PROPERTIES = (
+        ("App::PropertyLink", "Chop", "Cut", "The chop this plane belongs to", None, 1),
+        ("App::PropertyInteger", "Splits", "Cut", "Number of the part (in the plan) this plane splits", 0, 1),
+        ("App::PropertyLength", "Size", "Cut", "Side of the square drawn for the plane", 100.0, 0),
+    )
+
+    def execute(self, obj):
+        size = obj.Size.Value
+        face = Part.makePlane(size, size, App.Vector(-size / 2, -size / 2, 0))
+        face.Placement = obj.Placement
+        obj.Shape = face
+
+    @staticmethod
+    def plane(obj):
+        """(normal (3,), offset mm) of the plane n·x = offset."""
+        n = obj.Placement.Rotation.multVec(Z)
+        return (n.x, n.y, n.z), float(n.dot(obj.Placement.Base))
+
+
+class Piece(Proxy):
+    """One printable part: the Chop's source intersected with its BSP cell."""
+    TYPE = "Chopper::Piece"
+    PROPERTIES = (
+        ("App::PropertyLink", "Chop", "Piece", "The chop this piece belongs to", None, 1),
+        ("App::PropertyLinkList", "Cuts", "Piece", "Cut planes bounding this piece, root first", None, 1),
+        ("App::PropertyIntegerList", "Sides", "Piece", "Per cut: -1 keeps n·x ≤ d, +1 keeps n·x ≥ d", None, 1),
+        ("App::PropertyFloatList", "SearchFrame", "Piece", "Box axes the search fitted the piece in (9 numbers)", None, 2),
+        ("App::PropertyBool", "FitsPrinter", "Print", "The piece fits the printer in PrintRotation", False, 1),
+        ("App::PropertyVector", "PrintExtents", "Print", "Extents (mm) on the printer in PrintRotation", None, 1),
+        ("App::PropertyRotation", "PrintRotation", "Print", "Rotation that lays the piece on the printer", None, 1),
+    )
+
+    def execute(self, obj):
+        if len(obj.Cuts) != len(obj.Sides):
+            raise shapes.ShapeError(f"{obj.Label}: Cuts and Sides differ in length")
+        steps = [(*CutPlane.plane(cut), side) for cut, side in zip(obj.Cuts, obj.Sides)]
+        shape = shapes.cut_piece(obj.Chop.Source.Shape, steps)
+        known = [np.reshape(obj.SearchFrame, (3, 3))] if len(obj.SearchFrame) == 9 else []
+        rotation, extents, fits = shapes.print_pose(shape, Chop.printer(obj.Chop), known)
+        obj.Shape = shape
+        obj.FitsPrinter = fits
+        obj.PrintExtents = App.Vector(*extents)
+        obj.PrintRotation = App.Rotation(shapes.to_matrix(rotation))
+
+    @staticmethod
+    def print_rotation(obj):
+        """PrintRotation as a (3, 3) array."""
+        m = obj.PrintRotation.toMatrix()
+        return np.array([[m.A11, m.A12, m.A13], [m.A21, m.A22, m.A23], [m.A31, m.A32, m.A33]])
+
+
+def plan_of(chop):
+    from ..core.plan import Plan
+    return Plan.from_dict(json.loads(chop.Plan))

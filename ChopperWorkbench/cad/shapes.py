@@ -1,0 +1,133 @@
+"""The pure shape API: OCC cutting, tessellation and fit measurement on Part.Shape objects.
+The document features call these; nothing here touches a document."""
+
+import numpy as np
+
+import FreeCAD as App
+import MeshPart
+import Part
+
+from ..core import obb
+
+
+class ShapeError(ValueError):
+    """A shape that cannot be chopped; the message says what is wrong and what to do."""
+
+
+def validated_solid(shape, what):
+    """The shape itself, after checking it is closed solid material."""
+    solids = shape.Solids
+    if not solids:
+        raise ShapeError(f"{what} holds no solid (only faces or a shell that is not closed); "
+                                "make it a closed solid first (Part > Convert to solid)")
+    if not shape.isValid():
+        raise ShapeError(f"{what} is not a valid solid; try Part > Check geometry and "
+                                "Refine/Fix it first")
+    if shape.Volume <= 0:
+        raise ShapeError(f"{what} encloses no volume")
+    return shape
+
+
+def search_deflection(shape):
+    """Chord deflection (mm) for the search's tessellation: fine enough that the mesh is within a
+    fraction of a millimetre of the solid, coarse enough that a 500-face part stays at tens of
+    thousands of triangles, not millions."""
+    diagonal = shape.BoundBox.DiagonalLength
+    return float(np.clip(diagonal * 2e-4, 0.01, 0.25))
+
+
+def tessellate(shape, deflection, angular=0.35):
+    """Closed triangle mesh of the shape: (vertices (n, 3) mm, faces (m, 3) int)."""
+    mesh = MeshPart.meshFromShape(Shape=shape, LinearDeflection=deflection,
+                                  AngularDeflection=angular, Relative=False)
+    points, facets = mesh.Topology
+    return (np.array([(p.x, p.y, p.z) for p in points], float).reshape(-1, 3),
+            np.array(facets, np.int64).reshape(-1, 3))
+
+
+def precise_volume(shape):
+    """Volume (mm³) by the divergence theorem on a fine tessellation. OCC's Shape.Volume
+    (BRepGProp) is off by up to 4e-4 relative on some trimmed B-spline faces (corpus:
+    trimesh_featuretype.step), more than a volume check may allow; this converges to < 1e-6."""
+    deflection = max(1e-3, shape.BoundBox.DiagonalLength * 1e-5)
+    vertices, faces = tessellate(shape, deflection, angular=0.05)
+    a, b, c = (vertices[faces[:, i]] for i in range(3))
+    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+
+
+def solid_from_mesh(vertices, faces):
+    """A B-rep solid with one planar face per triangle (the mesh must be closed)."""
+    import Mesh
+    mesh = Mesh.Mesh([[tuple(vertices[i]) for i in tri] for tri in faces])
+    shell = Part.Shape()
+    shell.makeShapeFromMesh(mesh.Topology, 1e-6)
+    solid = Part.Solid(Part.Shell(shell.Faces))
+    if solid.Volume < 0:
+        solid.reverse()
+    return solid
+
+
+def solids_of(shape):
+    """The solids of a boolean result, which may come as a Solid or a Compound."""
+    return list(shape.Solids)
+
+
+def halfspace(normal, offset, side, size):
+    """The half-space side·(n·x − offset) ≥ 0 as an OCC solid; ``size`` bounds the plane face
+    that seeds it and must exceed the part's extent."""
+    n = App.Vector(*normal)
+    centre = n * offset
+    face = Part.makePlane(2 * size, 2 * size, App.Vector(-size, -size, 0))
+    face.Placement = App.Placement(centre, App.Rotation(App.Vector(0, 0, 1), n))
+    return face.makeHalfSpace(centre + n * (side * size))
+
+
+def cut_piece(source, steps):
+    """The source solid intersected with a BSP cell: steps = [(normal, offset, side)], side −1 for
+    the n·x ≤ offset half. Returns a Solid, or a Compound of solids when the cell holds several."""
+    size = 2 * source.BoundBox.DiagonalLength + 1.0
+    shape = source
+    for normal, offset, side in steps:
+        shape = shape.common(halfspace(normal, offset, side, size))
+        if not solids_of(shape):
+            raise ShapeError("the cut planes leave nothing of this piece; move or delete a plane")
+    solids = solids_of(shape)
+    return solids[0] if len(solids) == 1 else Part.makeCompound(solids)
+
+
+def rotated_extents(shape, rotation):
+    """Axis-aligned extents (3,) of the shape after the rotation (3, 3). OCC's optimal box bounds
+    the surfaces themselves; its quick BoundBox bounds their control nets and can overstate a
+    turned piece by millimetres (seen: 7 mm on the sample bracket)."""
+    matrix = to_matrix(rotation)
+    turned = shape.copy()
+    turned.transformShape(matrix)
+    box = turned.optimalBoundingBox()
+    return np.array([box.XLength, box.YLength, box.ZLength])
+
+
+def to_matrix(rotation, translation=(0.0, 0.0, 0.0)):
+    """A FreeCAD Matrix from a rotation (3, 3) and translation (3,)."""
+    r, t = np.asarray(rotation, float), translation
+    return App.Matrix(*r[0], t[0], *r[1], t[1], *r[2], t[2], 0.0, 0.0, 0.0, 1.0)
+
+
+def print_pose(shape, printer, known_frames=()):
+    """How the piece goes on the printer's bed. Tries the minimum box of the piece's tessellation
+    and any frames the search found; returns (rotation (3, 3), extents (3,), fits) for the first
+    that fits, else for the one needing the fewest printer volumes."""
+    vertices, _ = tessellate(shape, search_deflection(shape))
+    best = None
+    for frame in (*known_frames, obb.minimum_obb_frame(vertices)):
+        frame = np.asarray(frame, float)
+        extents, _ = obb.extents_in_frame(vertices, frame)
+        _, permutation = obb.theta(extents, printer)
+        rotation = obb.print_rotation(frame, int(permutation))
+        real = rotated_extents(shape, rotation)
+        fits = bool(np.all(real <= np.asarray(printer) + 1e-6))
+        key = (not fits, float(np.prod(np.maximum(real / printer, 1.0))))
+        if best is None or key < best[0]:
+            best = (key, rotation, real, fits)
+        if fits:
+            break
+    return best[1], best[2], best[3]

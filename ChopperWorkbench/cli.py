@@ -1,0 +1,178 @@
+"""`chopper chop INPUT --printer XxYxZ --out DIR`: the whole pipeline without a screen.
+
+Exit codes: 0 done; 2 bad input or settings (one line on stderr says what and what to do);
+1 internal failure (the traceback goes to a log file whose path is printed); 130 interrupted."""
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+import traceback
+
+EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+VOLUME_TOLERANCE = 1e-4
+
+
+class UsageError(ValueError):
+    pass
+
+
+def printer_size(text):
+    """'200x200x200' (or with X, ×, commas) → (200.0, 200.0, 200.0)."""
+    parts = text.lower().replace("×", "x").replace(",", "x").split("x")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        values = ()
+    if len(values) != 3:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a printer size; write it as XxYxZ in "
+                                         "mm, e.g. 200x200x200")
+    if min(values) <= 0:
+        raise argparse.ArgumentTypeError(f"'{text}': every printer side must be more than 0 mm")
+    return values
+
+
+def _parser():
+    parser = argparse.ArgumentParser(
+        prog="chopper", description="Split a model too big for a 3D printer into printable "
+        "pieces with planar cuts (after Chopper, Luo et al. 2012).")
+    commands = parser.add_subparsers(dest="command", required=True)
+    chop = commands.add_parser(
+        "chop", help="chop a model into pieces that fit the printer",
+        description="Chop INPUT into pieces that fit the printer. Writes into DIR one .step and "
+        ".stl per piece, the parametric .FCStd document and report.json.")
+    chop.add_argument("input", metavar="INPUT",
+                      help="model: .step/.stp, .brep, .FCStd (see --object), or a closed "
+                      ".stl/.obj/.ply mesh")
+    chop.add_argument("--printer", required=True, type=printer_size, metavar="XxYxZ",
+                      help="printer build volume in mm, e.g. 200x200x200")
+    chop.add_argument("--out", required=True, metavar="DIR",
+                      help="output folder (created; must be empty unless --overwrite)")
+    chop.add_argument("--scale", type=float, default=1.0, metavar="S",
+                      help="multiply the model by S first, e.g. 1000 for a model in metres "
+                      "(default 1)")
+    chop.add_argument("--object", metavar="LABEL",
+                      help="for .FCStd input: the label of the solid to chop (default: the only "
+                      "or the largest solid)")
+    chop.add_argument("--beam-width", type=int, default=4, metavar="N",
+                      help="trees kept at each search step; larger is slower and may find "
+                      "better cuts (default 4)")
+    chop.add_argument("--plane-spacing", type=float, default=5.0, metavar="MM",
+                      help="distance between candidate cut offsets, in mm (default 5)")
+    chop.add_argument("--connector", choices=["none"], default="none",
+                      help="joints on the cut faces: 'none' (glue only) for now")
+    chop.add_argument("--overwrite", action="store_true",
+                      help="replace DIR if it already holds files")
+    chop.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    return parser
+
+
+def main(argv=None):
+    args = _parser().parse_args(argv)
+    say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
+    try:
+        return chop_command(args, say)
+    except KeyboardInterrupt:
+        print("chopper: interrupted; nothing was written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except UsageError as error:
+        print(f"chopper: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except Exception:
+        log = _write_log(traceback.format_exc())
+        print(f"chopper: internal error: {sys.exc_info()[1]} (details in {log}); nothing was "
+              "written", file=sys.stderr)
+        return EXIT_INTERNAL
+
+
+def chop_command(args, say):
+    if args.beam_width < 1:
+        raise UsageError("--beam-width must be at least 1")
+    if not args.plane_spacing > 0:
+        raise UsageError("--plane-spacing must be a positive length in mm")
+    from .cad.freecad import FreeCADMissing, ensure_freecad
+    try:
+        App = ensure_freecad()
+    except FreeCADMissing as error:
+        raise UsageError(str(error)) from None
+    from .cad import document, export, inputs, shapes
+    from .core.search import SearchError, SearchSettings
+
+    started = time.perf_counter()
+    settings = SearchSettings(printer=args.printer, beam_width=args.beam_width,
+                              plane_spacing=args.plane_spacing)
+    try:
+        with export.staged_folder(args.out, args.overwrite) as staging:
+            model = inputs.load(args.input, args.scale, args.object)
+            for warning in model.warnings:
+                print(f"chopper: warning: {warning}", file=sys.stderr)
+            box = model.shape.BoundBox
+            say(f"{args.input}: {box.XLength:.1f} x {box.YLength:.1f} x {box.ZLength:.1f} mm, "
+                f"{model.shape.Volume:.0f} mm³; printer {_size(args.printer)} mm")
+
+            def progress(p):
+                best = min(p.beam)
+                say(f"step {p.step}: {len(p.beam)} trees, best f={best[0]:.4f} "
+                    f"({best[1]} parts, {best[2]} fit), {p.candidates} cuts evaluated, "
+                    f"{p.elapsed_s:.1f} s")
+
+            doc = App.newDocument(export.file_stem(model.label))
+            try:
+                source = doc.addObject("Part::Feature", "Source")
+                source.Label, source.Shape = model.label, model.shape
+                plan, search_info = document.plan_for(model.shape, settings, progress)
+                searched = time.perf_counter()
+                chop = document.build(doc, source, plan, settings)
+                _check_pieces(chop, model.shape)
+                built = time.perf_counter()
+                files = export.write_pieces(chop, staging)
+                doc_name = export.file_stem(model.label) + ".FCStd"
+                doc.saveAs(os.path.join(staging, doc_name))
+                exported = time.perf_counter()
+                timings = {"search": searched - started, "cad": built - searched,
+                           "export": exported - built, "total": exported - started}
+                data = export.report(chop, args.input, files, timings, {
+                    "document": doc_name, "search": {**search_info, "beam_width": args.beam_width,
+                                                     "plane_spacing_mm": args.plane_spacing},
+                    "freecad": export.freecad_version(), "warnings": model.warnings})
+                with open(os.path.join(staging, "report.json"), "w") as out:
+                    json.dump(data, out, indent=1)
+            finally:
+                App.closeDocument(doc.Name)
+    except (shapes.ShapeError, SearchError) as error:
+        raise UsageError(str(error)) from None
+    say(f"{len(files)} pieces written to {os.path.abspath(args.out)} in {timings['total']:.1f} s")
+    return EXIT_OK
+
+
+def _check_pieces(chop, source):
+    """Refuse to write pieces that are not what we promise: valid, fitting, conserving volume."""
+    from .cad.document import pieces_of
+    pieces = pieces_of(chop)
+    bad = [p.Label for p in pieces if not p.Shape.isValid()]
+    if bad:
+        raise RuntimeError(f"invalid B-rep for {', '.join(bad)}")
+    too_big = [p.Label for p in pieces if not p.FitsPrinter]
+    if too_big:
+        raise RuntimeError(f"{', '.join(too_big)} does not fit the printer as a B-rep")
+    from .cad.shapes import precise_volume
+    total, expected = sum(precise_volume(p.Shape) for p in pieces), precise_volume(source)
+    if abs(total - expected) > VOLUME_TOLERANCE * expected:
+        raise RuntimeError(f"pieces hold {total:.1f} mm³ but the input {expected:.1f} mm³")
+
+
+def _size(printer):
+    return "x".join(f"{v:g}" for v in printer)
+
+
+def _write_log(text):
+    handle, path = tempfile.mkstemp(prefix="chopper-", suffix=".log")
+    with os.fdopen(handle, "w") as log:
+        log.write(text)
+    return path
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""The Chopper search, on numpy, scipy and trimesh only: never imports FreeCAD."""

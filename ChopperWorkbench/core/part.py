@@ -1,0 +1,71 @@
+"""A part during the search: a closed, outward-oriented triangle mesh and what is known of its box."""
+
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+
+from . import obb
+
+
+@dataclass
+class Part:
+    mesh: trimesh.Trimesh
+    volume: float            # mm³
+    theta: int               # Θ: printer volumes its best known box needs
+    frame: np.ndarray        # (3, 3) rows: axes of that box
+    permutation: int         # printer-axis assignment reaching theta (obb.AXIS_PERMUTATIONS)
+    extents: np.ndarray      # (3,) the box's extents along frame, mm
+
+    @property
+    def fits(self):
+        return self.theta == 1
+
+    @classmethod
+    def from_mesh(cls, mesh, printer, known_frames=()):
+        """Measure a mesh: its minimum OBB, and any frames already known to bound it well (the
+        parent's box, the frame the search scored the cut with), keeping whichever gives the
+        smallest Θ, ties broken by box volume (paper §3.2.1)."""
+        volume = float(mesh.volume)
+        points = mesh.vertices
+        best = None
+        for frame in (obb.minimum_obb_frame(points), *known_frames):
+            extents, _ = obb.extents_in_frame(points, frame)
+            t, perm = obb.theta(extents, printer)
+            key = (int(t), float(np.prod(extents)))
+            if best is None or key < best[0]:
+                best = (key, np.asarray(frame, float), int(perm), extents)
+        (t, _), frame, perm, extents = best
+        return cls(mesh, volume, t, frame, perm, extents)
+
+
+def prepare_mesh(vertices, faces):
+    """A trimesh for the search from raw arrays: merged, outward-oriented, closed.
+
+    Raises ValueError with a user-facing reason when the mesh cannot bound a volume."""
+    vertices = np.asarray(vertices, float)
+    if vertices.size == 0 or len(faces) == 0:
+        raise ValueError("the model has no triangles")
+    if not np.isfinite(vertices).all():
+        raise ValueError("the model has NaN or infinite coordinates")
+    mesh = trimesh.Trimesh(vertices, faces, process=True, validate=True)
+    if not mesh.is_watertight:
+        raise ValueError("the mesh is not closed (it has holes or non-manifold edges); repair it "
+                         "first, e.g. in FreeCAD's Mesh workbench (Analyze and repair)")
+    if mesh.volume < 0:
+        mesh.invert()
+    if mesh.volume <= 0:
+        raise ValueError("the model encloses no volume")
+    return mesh
+
+
+def cut_mesh(mesh, normal, offset):
+    """Split a closed mesh by the plane n·x = offset into its closed (capped) below and above
+    halves; either may be None when the plane misses the material."""
+    normal = np.asarray(normal, float)
+    origin = normal * offset
+    halves = []
+    for direction in (-normal, normal):
+        half = mesh.slice_plane(origin, direction, cap=True)
+        halves.append(half if half is not None and len(half.faces) else None)
+    return halves

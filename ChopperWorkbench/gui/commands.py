@@ -1,0 +1,181 @@
+"""Commands of the Chopper workbench, and the check of its Python dependencies.
+
+Importing this module registers the commands with FreeCAD (Gui.addCommand).
+"""
+
+import importlib
+import os
+import sys
+import traceback
+
+import FreeCAD
+import FreeCADGui
+
+translate = FreeCAD.Qt.translate
+QT_TRANSLATE_NOOP = FreeCAD.Qt.QT_TRANSLATE_NOOP
+
+# What the chopping pipeline imports. The 0.20 Addon Manager does not install
+# these (trimesh is not on its pip allow-list), so we check them ourselves.
+REQUIRED_PACKAGES = ("numpy", "scipy", "trimesh", "shapely", "networkx")
+
+# Command names, in toolbar and menu order.
+COMMANDS = ["Chopper_Chop"]
+
+ICON_DIR = os.path.join(
+    os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
+    "Resources",
+    "icons",
+)
+
+
+def missing_python_packages():
+    """Names among REQUIRED_PACKAGES that cannot be imported, in that order.
+
+    A real import, not just a lookup, so that a broken install (for example a
+    wheel built for another Python) also counts as missing.
+    """
+    missing = []
+    for name in REQUIRED_PACKAGES:
+        try:
+            importlib.import_module(name)
+        except Exception:
+            missing.append(name)
+    return missing
+
+
+def user_packages_dir():
+    """The folder FreeCAD adds to sys.path for user-installed Python packages.
+
+    0.20 reads only <user data>/AdditionalPythonPackages; 0.21 and 1.x also
+    read (and their Addon Manager installs into) a per-Python subfolder pyXY.
+    """
+    base = os.path.join(FreeCAD.getUserAppDataDir(), "AdditionalPythonPackages")
+    versioned = os.path.join(base, "py%d%d" % sys.version_info[:2])
+    major, minor = (int(v) for v in FreeCAD.Version()[:2])
+    if (major, minor) >= (0, 21) or os.path.isdir(versioned):
+        return versioned
+    return base
+
+
+def _pip_python():
+    """A Python matching FreeCAD's own (compiled wheels must fit its ABI).
+
+    Bundled builds (Windows, macOS, AppImage) ship one in FreeCAD's bin folder;
+    distribution builds use the system Python of FreeCAD's version.
+    """
+    exe = ".exe" if sys.platform == "win32" else ""
+    for name in ("python3", "python"):
+        path = os.path.join(FreeCAD.getHomePath(), "bin", name + exe)
+        if os.path.isfile(path):
+            return '"%s"' % path if " " in path else path
+    return "python%d.%d" % sys.version_info[:2]
+
+
+def install_hint(missing):
+    """The command line that installs `missing` where FreeCAD will find them."""
+    return '%s -m pip install --target "%s" %s' % (
+        _pip_python(),
+        user_packages_dir(),
+        " ".join(missing),
+    )
+
+
+def missing_message(missing):
+    """One line for the Report view: what is missing and how to install it."""
+    return translate(
+        "Chopper",
+        "Chopper: missing Python packages: {0}. Install them with: {1} "
+        "and restart FreeCAD.",
+    ).format(", ".join(missing), install_hint(missing))
+
+
+def chop_source(selection):
+    """The one selected object Chop can work on, or None.
+
+    A shape (solid, part, body ...) or a mesh feature, alone in the selection.
+    IsActive calls this on every GUI update, so it stays cheap and quiet.
+    """
+    if len(selection) != 1:
+        return None
+    obj = selection[0]
+    try:
+        if obj.isDerivedFrom("Mesh::Feature"):
+            return obj
+        shape = getattr(obj, "Shape", None)
+        if shape is not None and not shape.isNull():
+            return obj
+    except Exception:  # a broken link or a half-deleted object: not choppable
+        pass
+    return None
+
+
+def _message_box(title, text):
+    # PySide here is FreeCAD's shim: on 0.20 it has no QtWidgets, and QtGui
+    # re-exports the widget classes (also true on 1.x).
+    from PySide import QtCore, QtGui
+
+    box = QtGui.QMessageBox(
+        QtGui.QMessageBox.Warning, title, text, QtGui.QMessageBox.Ok,
+        FreeCADGui.getMainWindow(),
+    )
+    box.setTextInteractionFlags(QtCore.Qt.TextSelectableByMouse)  # copy the command
+    box.exec_()
+
+
+class ChopCommand:
+    """Chop the selected object into printable pieces with default settings."""
+
+    def GetResources(self):
+        return {
+            "Pixmap": os.path.join(ICON_DIR, "Chopper_Chop.svg"),
+            "MenuText": QT_TRANSLATE_NOOP("Chopper_Chop", "Chop"),
+            "ToolTip": QT_TRANSLATE_NOOP(
+                "Chopper_Chop",
+                "Split the selected solid or mesh into parts that fit the "
+                "printer, with planar cuts and connectors",
+            ),
+        }
+
+    def IsActive(self):
+        return chop_source(FreeCADGui.Selection.getSelection()) is not None
+
+    def Activated(self):
+        missing = missing_python_packages()
+        if missing:
+            FreeCAD.Console.PrintWarning(missing_message(missing) + "\n")
+            _message_box(
+                translate("Chopper", "Chopper: missing Python packages"),
+                translate(
+                    "Chopper",
+                    "Chop needs these Python packages: {0}\n\n"
+                    "Install them with:\n{1}\n\nthen restart FreeCAD.",
+                ).format(", ".join(missing), install_hint(missing)),
+            )
+            return
+        obj = chop_source(FreeCADGui.Selection.getSelection())
+        if obj is None:
+            return
+        doc = obj.Document
+        # One undo step for the whole chop. The work goes through doCommand so
+        # that it is echoed to the Python console and recorded in macros.
+        doc.openTransaction("Chop")
+        try:
+            FreeCADGui.addModule("ChopperWorkbench.cad.document")
+            FreeCADGui.doCommand(
+                "chop = ChopperWorkbench.cad.document.chop_selected("
+                "App.getDocument(%r), App.getDocument(%r).getObject(%r))"
+                % (doc.Name, doc.Name, obj.Name)
+            )
+        except Exception as exc:
+            doc.abortTransaction()
+            FreeCAD.Console.PrintError(traceback.format_exc())
+            lines = str(exc).strip().splitlines()
+            _message_box(
+                translate("Chopper", "Chop failed"),
+                type(exc).__name__ + (": " + lines[0] if lines else ""),
+            )
+            return
+        doc.commitTransaction()
+
+
+FreeCADGui.addCommand("Chopper_Chop", ChopCommand())

@@ -1,0 +1,39 @@
+# make demo | make test | make bench — each installs what is missing first (FreeCAD from apt,
+# a venv with the Python needs), so both work on a fresh Debian 12 / Ubuntu machine.
+SHELL := /bin/bash
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+# FreeCAD's Python modules are built for the system Python: the venv must use the same one.
+SYSTEM_PYTHON ?= /usr/bin/python3
+VENV := .venv
+STAMP := $(VENV)/.installed
+
+.PHONY: setup system demo test bench clean
+
+setup: system $(STAMP)
+
+system:
+	@if ! command -v freecadcmd >/dev/null || ! command -v xvfb-run >/dev/null \
+	    || ! $(SYSTEM_PYTHON) -c 'import venv, ensurepip' 2>/dev/null; then \
+	  echo "Installing FreeCAD, Xvfb and python3-venv from apt"; \
+	  $(SUDO) apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq freecad-python3 xvfb python3-venv \
+	  || DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq freecad xvfb python3-venv; \
+	fi
+
+$(STAMP): pyproject.toml
+	$(SYSTEM_PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install -q --upgrade pip
+	$(VENV)/bin/pip install -q -e '.[test]'
+	touch $(STAMP)
+
+demo: setup
+	$(VENV)/bin/chopper chop samples/shelf_bracket.step --printer 200x200x200 --out out/demo --overwrite
+
+test: setup
+	$(VENV)/bin/python -m pytest -q -ra
+
+bench: setup
+	$(VENV)/bin/python bench/run.py --out bench/results.md
+
+clean:
+	rm -rf $(VENV) out

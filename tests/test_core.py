@@ -1,0 +1,127 @@
+"""The search core on synthetic meshes: no FreeCAD here."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from ChopperWorkbench.core import obb
+from ChopperWorkbench.core.candidates import evaluate_normal, offsets_along
+from ChopperWorkbench.core.normals import uniform_normals
+from ChopperWorkbench.core.part import Part, cut_mesh, prepare_mesh
+from ChopperWorkbench.core.plan import ABOVE, BELOW, Plan
+from ChopperWorkbench.core.search import SearchSettings, search
+
+
+def closed(mesh):
+    return prepare_mesh(mesh.vertices, mesh.faces)
+
+
+def test_uniform_normals_are_129_distinct_unit_directions_without_antipodes():
+    n = uniform_normals(3)
+    assert n.shape == (129, 3)
+    assert np.allclose(np.linalg.norm(n, axis=1), 1)
+    dots = n @ n.T
+    np.fill_diagonal(dots, 0)
+    assert np.abs(dots).max() < 1 - 1e-6   # no repeats, no opposite pairs
+    # together with their opposites they cover the sphere evenly: every direction is near one
+    probe = np.random.default_rng(1).normal(size=(2000, 3))
+    probe /= np.linalg.norm(probe, axis=1)[:, None]
+    assert np.abs(probe @ n.T).max(axis=1).min() > np.cos(np.radians(12))
+
+
+@pytest.mark.parametrize("extents, printer, expected", [
+    ((100, 100, 100), (200, 200, 200), 1),
+    ((450, 100, 100), (200, 200, 200), 3),
+    ((250, 190, 100), (200, 300, 100), 1),    # turned: 250 along the printer's 300
+    ((401, 401, 10), (200, 200, 200), 9),
+    ((200, 200, 200), (200, 200, 200), 1),    # exactly the printer still fits
+])
+def test_theta_tiles_the_box_with_printer_volumes_in_the_best_orientation(extents, printer, expected):
+    t, perm = obb.theta(np.array(extents, float), np.array(printer, float))
+    assert t == expected
+    sides = np.array(printer)[obb.AXIS_PERMUTATIONS[perm]]
+    assert np.prod(np.maximum(np.ceil(np.array(extents) / sides - 1e-9), 1)) == expected
+
+
+def test_batched_volumes_and_extents_match_real_cuts():
+    mesh = closed(trimesh.creation.icosphere(3, radius=100))
+    printer = np.array([80.0, 80.0, 80.0])
+    part = Part.from_mesh(mesh, printer)
+    normal = np.array([0.3, 0.5, 0.8]) / np.linalg.norm([0.3, 0.5, 0.8])
+    batch = evaluate_normal(part, normal, 7.0, printer)
+    assert np.allclose(batch.volume.sum(axis=0), mesh.volume)
+    for j in (0, 5, len(batch.offsets) // 2, len(batch.offsets) - 1):
+        below, above = cut_mesh(mesh, normal, batch.offsets[j])
+        assert batch.volume[0, j] == pytest.approx(below.volume, rel=1e-9)
+        assert batch.volume[1, j] == pytest.approx(above.volume, rel=1e-9)
+        for side, half in enumerate((below, above)):
+            frame = batch.frames[batch.frame[side, j]]
+            extents, _ = obb.extents_in_frame(half.vertices, frame)
+            t, _ = obb.theta(extents, printer)
+            assert t == batch.theta[side, j]
+
+
+def test_offsets_are_evenly_spaced_strictly_inside_the_part():
+    h = np.array([0.0, 23.0])
+    d = offsets_along(h, 5.0)
+    assert np.allclose(np.diff(d), 5.0)
+    assert d.min() > 0 and d.max() < 23
+    assert d.min() - 0 == pytest.approx(23 - d.max())
+
+
+def test_a_part_that_fits_needs_no_cut():
+    plan = search(closed(trimesh.creation.box((50, 60, 70))), SearchSettings(printer=(100, 100, 100)))
+    assert plan.cuts == [] and plan.leaves == [0]
+
+
+def test_search_partitions_a_long_bar_into_fitting_parts():
+    bar = closed(trimesh.creation.box((450, 60, 60)))
+    steps = []
+    plan = search(bar, SearchSettings(printer=(200, 200, 200), beam_width=2, plane_spacing=10),
+                  progress=steps.append)
+    assert len(plan.leaves) == 3 and len(plan.cuts) == 2
+    assert plan.objective["part"] == pytest.approx(1.0)        # Σ Θ = 3 = Θ0
+    assert [s.step for s in steps] == [1, 2]
+    # re-apply the plan to the mesh: every leaf fits and the volume is conserved
+    parts = {0: bar}
+    for cut in plan.cuts:
+        parts[cut.below], parts[cut.above] = cut_mesh(parts[cut.part], cut.normal, cut.offset)
+    total = 0.0
+    for leaf in plan.leaves:
+        extents, _ = obb.extents_in_frame(parts[leaf].vertices, plan.print_frames[leaf])
+        assert obb.theta(extents, np.array([200.0] * 3))[0] == 1
+        total += parts[leaf].volume
+    assert total == pytest.approx(bar.volume, rel=1e-9)
+
+
+def test_utilization_prefers_large_parts():
+    """A 300 mm bar for a 200 mm printer: any cut gives two fitting parts; the utilization term
+    makes the worst part as large as it can be, so the cut lands near the middle."""
+    bar = closed(trimesh.creation.box((300, 40, 40)))
+    plan = search(bar, SearchSettings(printer=(200, 200, 200), beam_width=1, plane_spacing=5))
+    (cut,) = plan.cuts
+    assert abs(cut.offset * cut.normal[0]) < 10 and abs(cut.normal[0]) > 0.99
+
+
+def test_plan_round_trips_through_json_and_gives_paths():
+    bar = closed(trimesh.creation.box((450, 60, 60)))
+    plan = search(bar, SearchSettings(printer=(200, 200, 200), beam_width=1, plane_spacing=10))
+    again = Plan.from_dict(plan.to_dict())
+    assert again.to_dict() == plan.to_dict()
+    for leaf in plan.leaves:
+        path = plan.path(leaf)
+        assert path and all(side in (BELOW, ABOVE) for _, side in path)
+
+
+def test_open_mesh_is_refused_with_a_reason():
+    box = trimesh.creation.box((10, 10, 10))
+    with pytest.raises(ValueError, match="not closed"):
+        prepare_mesh(box.vertices, box.faces[:-1])
+
+
+def test_core_never_imports_freecad():
+    import subprocess
+    import sys
+    code = ("import sys, ChopperWorkbench.core.search, ChopperWorkbench.core.objectives;"
+            "assert 'FreeCAD' not in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True)

@@ -1,0 +1,240 @@
+"""The workbench in the real FreeCAD GUI, under Xvfb.
+
+Each test run starts FreeCAD (about 5-10 s each) with a throw-away HOME, so the
+user's own configuration, Mod folder and AdditionalPythonPackages are never
+read or written. A script given on FreeCAD's command line drives the GUI,
+writes what it saw to a JSON file, and leaves with os._exit (FreeCAD's own
+shutdown could stop at a "save changes?" dialog).
+
+Two runs:
+  * bare: the addon installed as the Addon Manager would (a link in the user
+    Mod folder), FreeCAD's own Python only. On Debian's 0.20 trimesh, shapely
+    and networkx are absent: the workbench must load anyway and say what is
+    missing and how to install it.
+  * with dependencies: the addon given with -M, and the project's venv
+    site-packages linked as the user AdditionalPythonPackages folder, which
+    is exactly where the install hint tells users to put them. Another
+    site-packages folder can stand in for the venv: CHOPPER_GUI_SITE_PACKAGES.
+    It must be built for FreeCAD's Python (3.11 on Debian 12).
+"""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+FREECAD_CANDIDATES = ("/usr/lib/freecad/bin/freecad-python3", "freecad")
+TIMEOUT_S = 180
+WARNING = "Chopper: missing Python packages"
+
+# Runs inside FreeCAD. Paths come in through the environment.
+GUI_SCRIPT = r'''
+import json, os, sys, traceback
+import FreeCAD as App
+import FreeCADGui as Gui
+from PySide import QtCore, QtGui
+
+res = {"errors": [], "boxes": [], "python": "%d.%d" % sys.version_info[:2]}
+
+def answer_message_boxes():
+    # Chop reports problems in modal message boxes: read them, then close them.
+    w = QtGui.QApplication.activeModalWidget()
+    if isinstance(w, QtGui.QMessageBox):
+        res["boxes"].append({"title": w.windowTitle(), "text": w.text()})
+        w.done(0)
+
+timer = QtCore.QTimer()
+timer.timeout.connect(answer_message_boxes)
+timer.start(100)
+
+try:
+    Gui.activateWorkbench("ChopperWorkbench")
+    wb = Gui.activeWorkbench()
+    res["workbench"] = wb.name()
+    res["workbench_class"] = type(wb).__name__
+    res["commands"] = sorted(c for c in Gui.listCommands() if c.startswith("Chopper_"))
+
+    from ChopperWorkbench.gui import commands
+    res["missing"] = commands.missing_python_packages()
+    res["packages_dir"] = commands.user_packages_dir()
+    res["user_data_dir"] = App.getUserAppDataDir()
+    res["hint"] = commands.install_hint(res["missing"])
+
+    doc = App.newDocument("GuiTest")
+    box = doc.addObject("Part::Box", "Box")
+    doc.recompute()
+    view = Gui.ActiveDocument.ActiveView
+    view.viewIsometric()
+    view.fitAll()
+    Gui.Selection.clearSelection()
+    res["active_without_selection"] = Gui.isCommandActive("Chopper_Chop")
+    png = os.environ["CHOPPER_GUI_PNG"]
+    view.saveImage(png, 800, 600, "White")
+    img = QtGui.QImage(png)
+    res["png_colours"] = len({img.pixel(x, y) for x in range(0, 800, 10) for y in range(0, 600, 10)})
+
+    Gui.Selection.addSelection(box)
+    res["active_with_box"] = Gui.isCommandActive("Chopper_Chop")
+    res["objects_before"] = [o.Name for o in doc.Objects]
+    Gui.runCommand("Chopper_Chop")
+    res["objects_after"] = [o.Name for o in doc.Objects]
+    res["undo"] = list(doc.UndoNames)
+except Exception:
+    res["errors"].append(traceback.format_exc())
+finally:
+    with open(os.environ["CHOPPER_GUI_OUT"], "w") as f:
+        json.dump(res, f, indent=1)
+    os._exit(0)
+'''
+
+
+def _freecad_gui():
+    for candidate in FREECAD_CANDIDATES:
+        path = shutil.which(candidate)
+        if path:
+            return path
+    return None
+
+
+def _run_gui(tmp, extra_args=(), link_addon=False, packages=None):
+    """Start FreeCAD's GUI on the script; return (result dict, log text, png path).
+
+    link_addon: install the repo as <user data>/Mod/ChopperWorkbench, by link.
+    packages: (path inside the user data dir, site-packages folder to link there).
+    """
+    freecad, xvfb = _freecad_gui(), shutil.which("xvfb-run")
+    if not (freecad and xvfb):
+        pytest.skip("needs xvfb-run and the FreeCAD GUI binary (found: xvfb-run=%s, freecad=%s)"
+                    % (xvfb, freecad))
+    home = tmp / "home"
+    data = home / ".local" / "share"
+    user_data = data / "FreeCAD"
+    (user_data / "Mod").mkdir(parents=True)
+    if link_addon:
+        (user_data / "Mod" / "ChopperWorkbench").symlink_to(REPO, target_is_directory=True)
+    if packages is not None:
+        target, source = packages
+        (user_data / target).parent.mkdir(parents=True, exist_ok=True)
+        (user_data / target).symlink_to(source, target_is_directory=True)
+    script, out, png, log = (tmp / n for n in ("gui_test.py", "result.json", "view.png", "fc.log"))
+    script.write_text(GUI_SCRIPT)
+
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("PYTHONPATH", "PYTHONHOME", "QT_QPA_PLATFORM", "DISPLAY")}
+    env.update(
+        HOME=str(home),
+        # Pin every XDG folder inside HOME too, in case the runner sets them.
+        XDG_DATA_HOME=str(data),
+        XDG_CONFIG_HOME=str(home / ".config"),
+        XDG_CACHE_HOME=str(home / ".cache"),
+        # The Start page's web engine crashes when run as root without this.
+        QTWEBENGINE_CHROMIUM_FLAGS="--no-sandbox",
+        CHOPPER_GUI_OUT=str(out),
+        CHOPPER_GUI_PNG=str(png),
+    )
+    # Debian's 0.20 GUI binary lets its embedded Python parse the command line
+    # first: a FreeCAD option (-M, --log-file ...) placed before the script file
+    # makes it die with "Unknown option: -M". After the file, Python treats them
+    # as the script's arguments, and FreeCAD's own parser still reads them.
+    cmd = [xvfb, "-a", "-s", "-screen 0 1280x1024x24", freecad, str(script),
+           "--log-file", str(log), *extra_args]
+    start = time.monotonic()
+    proc = subprocess.Popen(cmd, env=env, cwd=tmp, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        output, _ = proc.communicate(timeout=TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)  # FreeCAD and its Xvfb
+        output, _ = proc.communicate()
+        pytest.fail("FreeCAD GUI did not finish in %d s:\n%s" % (TIMEOUT_S, output[-3000:]))
+    print("FreeCAD GUI run: %.1f s, exit %s" % (time.monotonic() - start, proc.returncode))
+    assert out.exists(), "no result from the GUI script; FreeCAD said:\n" + output[-3000:]
+    result = json.loads(out.read_text())
+    assert result["errors"] == [], result["errors"]
+    return result, log.read_text(errors="replace") if log.exists() else "", png
+
+
+@pytest.fixture(scope="module")
+def bare(tmp_path_factory):
+    """The addon linked into the user Mod folder; FreeCAD's own Python only."""
+    return _run_gui(tmp_path_factory.mktemp("gui_bare"), link_addon=True)
+
+
+def _assert_workbench_loaded(result):
+    assert result["workbench"] == "ChopperWorkbench"
+    assert result["workbench_class"] == "ChopperWorkbench"
+    assert result["commands"] == ["Chopper_Chop"]
+    assert result["active_without_selection"] is False
+    assert result["active_with_box"] is True
+
+
+def test_workbench_loads_from_user_mod_folder(bare):
+    result, _, png = bare
+    _assert_workbench_loaded(result)
+    # The 3D view rendered something: a PNG with more than background colour.
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert png.stat().st_size > 2000
+    assert result["png_colours"] >= 3
+
+
+def test_missing_dependencies_are_reported(bare):
+    result, log, _ = bare
+    missing = result["missing"]
+    if not missing:
+        pytest.skip("FreeCAD's own Python has every dependency: nothing to report")
+    hint = result["hint"]
+    assert hint.endswith(" -m pip install --target \"%s\" %s"
+                         % (result["packages_dir"], " ".join(missing)))
+    # One warning line in the Report view when the workbench initialises.
+    warnings = [line for line in log.splitlines() if WARNING in line]
+    assert warnings, log[-3000:]
+    assert all(hint in line for line in warnings)
+    # Chop itself explains, in a message box, and changes nothing.
+    assert len(result["boxes"]) == 1
+    assert all(name in result["boxes"][0]["text"] for name in missing)
+    assert hint in result["boxes"][0]["text"]
+    assert result["objects_after"] == result["objects_before"]
+
+
+def test_chop_with_dependencies(bare, tmp_path):
+    bare_result, _, _ = bare
+    if bare_result["missing"]:
+        # Provide them where the hint says: link a site-packages folder that has
+        # them (the project's venv, built for FreeCAD's Python version).
+        py = bare_result["python"]
+        site = Path(os.environ.get("CHOPPER_GUI_SITE_PACKAGES",
+                                   REPO / ".venv" / "lib" / ("python" + py) / "site-packages"))
+        if not site.is_dir():
+            pytest.skip("FreeCAD lacks %s and there is no %s to provide them"
+                        % (", ".join(bare_result["missing"]), site))
+        # packages_dir is <user data>/AdditionalPythonPackages[/pyXY]: same place here.
+        rel = os.path.relpath(bare_result["packages_dir"], bare_result["user_data_dir"])
+        packages = (rel, site)
+    else:
+        packages = None
+    # -M: the other way to load an addon that is not installed.
+    result, log, _ = _run_gui(tmp_path, ["-M", str(REPO)], packages=packages)
+    _assert_workbench_loaded(result)
+    assert result["missing"] == []
+    assert WARNING not in log
+
+    added = [n for n in result["objects_after"] if n not in result["objects_before"]]
+    document_py = REPO / "ChopperWorkbench" / "cad" / "document.py"
+    if document_py.exists() and "def chop_selected" in document_py.read_text():
+        # The real pipeline: new objects, one undo step named Chop, no error box.
+        assert result["boxes"] == [], "Chop failed in the GUI: %s" % result["boxes"]
+        assert added
+        assert result["undo"][:1] == ["Chop"]
+    else:
+        # The cad layer is not written yet: the error is shown on one line and
+        # the aborted transaction leaves the document as it was.
+        print("Chop failed as expected without the cad layer:", result["boxes"])
+        assert [b["title"] for b in result["boxes"]] == ["Chop failed"]
+        assert "\n" not in result["boxes"][0]["text"]
+        assert added == []
