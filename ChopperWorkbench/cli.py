@@ -34,11 +34,17 @@ def printer_size(text):
     return values
 
 
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        """One line, not the usage block: 'chopper: <what is wrong>; see chopper chop --help'."""
+        self.exit(EXIT_BAD_INPUT, f"chopper: {message} (see 'chopper chop --help')\n")
+
+
 def _parser():
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="chopper", description="Split a model too big for a 3D printer into printable "
         "pieces with planar cuts (after Chopper, Luo et al. 2012).")
-    commands = parser.add_subparsers(dest="command", required=True)
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     chop = commands.add_parser(
         "chop", help="chop a model into pieces that fit the printer",
         description="Chop INPUT into pieces that fit the printer. Writes into DIR one .step and "

@@ -21,8 +21,10 @@ def App():
 @pytest.fixture
 def doc(App):
     document = App.newDocument("ChopperTest")
+    name = document.Name
     yield document
-    App.closeDocument(document.Name)
+    if name in App.listDocuments():   # a test may have closed it already
+        App.closeDocument(name)
 
 
 def corpus_cases():

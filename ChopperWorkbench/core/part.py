@@ -48,7 +48,8 @@ def prepare_mesh(vertices, faces):
         raise ValueError("the model has no triangles")
     if not np.isfinite(vertices).all():
         raise ValueError("the model has NaN or infinite coordinates")
-    mesh = trimesh.Trimesh(vertices, faces, process=True, validate=True)
+    # Merge vertices but keep degenerate (zero-area) triangles: dropping one opens the mesh.
+    mesh = trimesh.Trimesh(vertices, faces, process=True, validate=False)
     if not mesh.is_watertight:
         raise ValueError("the mesh is not closed (it has holes or non-manifold edges); repair it "
                          "first, e.g. in FreeCAD's Mesh workbench (Analyze and repair)")

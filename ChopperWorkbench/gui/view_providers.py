@@ -1,0 +1,53 @@
+"""View providers (GUI only, no Qt): the Chop holds its planes and pieces in the tree; each piece
+gets its own colour. Documents store these classes by module path: never rename them."""
+
+import colorsys
+
+# Evenly spread hues, so neighbouring pieces are told apart.
+def piece_colour(index):
+    return colorsys.hsv_to_rgb((index * 0.618034) % 1.0, 0.55, 0.95)
+
+
+class ViewProvider:
+    def __init__(self, vobj):
+        vobj.Proxy = self
+
+    def attach(self, vobj):
+        self.Object = vobj.Object
+
+    def dumps(self):
+        return None
+
+    def loads(self, state):
+        return None
+
+    __getstate__ = dumps
+    __setstate__ = loads
+
+
+class ViewProviderChop(ViewProvider):
+    def claimChildren(self):
+        from ..cad import document
+        return document.planes_of(self.Object) + document.pieces_of(self.Object)
+
+    def getIcon(self):
+        import os
+        import ChopperWorkbench
+        return os.path.join(os.path.dirname(os.path.dirname(ChopperWorkbench.__file__)),
+                            "Resources", "icons", "Chopper_Chop.svg")
+
+
+def attach(obj):
+    """Give a new Chopper object its view provider and look."""
+    from ..cad import features
+    proxy = obj.Proxy
+    if isinstance(proxy, features.Chop):
+        ViewProviderChop(obj.ViewObject)
+    elif isinstance(proxy, features.CutPlane):
+        obj.ViewObject.Transparency = 80
+        obj.ViewObject.ShapeColor = (0.9, 0.2, 0.2)
+        obj.ViewObject.Visibility = False
+    elif isinstance(proxy, features.Piece):
+        count = len([o for o in obj.Document.Objects if isinstance(getattr(o, "Proxy", None),
+                                                                   features.Piece)])
+        obj.ViewObject.ShapeColor = piece_colour(count)

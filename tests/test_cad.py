@@ -1,0 +1,139 @@
+"""The CAD layer headless, on real OCC solids in real FreeCAD documents."""
+
+import os
+
+import numpy as np
+import pytest
+
+from ChopperWorkbench.core.search import SearchSettings
+
+PRINTER = (200.0, 200.0, 200.0)
+
+
+@pytest.fixture(scope="module")
+def bracket(App):
+    import sys
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "samples"))
+    from make_sample import shelf_bracket
+    return shelf_bracket()
+
+
+@pytest.fixture
+def chopped(doc, bracket):
+    from ChopperWorkbench.cad import document
+    source = doc.addObject("Part::Feature", "Bracket")
+    source.Shape = bracket
+    chop = document.chop_selected(doc, source, SearchSettings(printer=PRINTER, beam_width=2,
+                                                              plane_spacing=10))
+    return source, chop
+
+
+def piece_summary(chop):
+    from ChopperWorkbench.cad import document
+    return [(p.Label, round(p.Shape.Volume, 3)) for p in document.pieces_of(chop)]
+
+
+def independent_fit(piece, printer):
+    """The piece's claimed PrintRotation checked another way: a proper rotation that, applied to
+    a fine tessellation of the B-rep (not OCC's bounding box), gives extents within the printer."""
+    from ChopperWorkbench.cad import features, shapes
+    rotation = features.Piece.print_rotation(piece)
+    assert np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-9)
+    assert np.linalg.det(rotation) == pytest.approx(1.0)
+    vertices, _ = shapes.tessellate(piece.Shape, 0.01)
+    turned = vertices @ rotation.T
+    extents = turned.max(axis=0) - turned.min(axis=0)
+    return bool(np.all(extents <= np.array(printer) + 1e-6))
+
+
+def test_pieces_are_valid_fitting_and_conserve_volume(chopped, bracket):
+    from ChopperWorkbench.cad import document, shapes
+    source, chop = chopped
+    pieces = document.pieces_of(chop)
+    assert len(pieces) >= 3                    # 500 x 120 x 420 mm cannot fit 200 mm in fewer
+    for piece in pieces:
+        assert piece.Shape.isValid() and piece.Shape.Solids
+        assert all(s.isClosed() for s in piece.Shape.Solids)
+        assert piece.FitsPrinter
+        assert max(piece.PrintExtents) <= 200.0 + 1e-6
+        assert independent_fit(piece, PRINTER), piece.Label
+    total = sum(shapes.precise_volume(p.Shape) for p in pieces)
+    assert total == pytest.approx(shapes.precise_volume(bracket), rel=1e-4)
+    # the pieces do not overlap: pairwise common volume is nil
+    for i, a in enumerate(pieces):
+        for b in pieces[i + 1:]:
+            assert a.Shape.common(b.Shape).Volume < 1e-6 * bracket.Volume
+
+
+def test_source_is_not_modified(doc, bracket):
+    from ChopperWorkbench.cad import document
+    source = doc.addObject("Part::Feature", "Bracket")
+    source.Shape = bracket
+    doc.recompute()
+    before = (source.Shape.exportBrepToString(), source.Placement.toMatrix(), source.Label)
+    document.chop_selected(doc, source, SearchSettings(printer=PRINTER, beam_width=1,
+                                                       plane_spacing=20))
+    assert (source.Shape.exportBrepToString(), source.Placement.toMatrix(), source.Label) == before
+    assert "Touched" not in source.State
+
+
+def test_editing_a_plane_recuts_the_pieces_on_its_sides(chopped, App):
+    from ChopperWorkbench.cad import document
+    source, chop = chopped
+    before = piece_summary(chop)
+    plane = document.planes_of(chop)[0]
+    placement = plane.Placement
+    placement.Base = placement.Base + placement.Rotation.multVec(App.Vector(0, 0, 7.5))
+    plane.Placement = placement
+    source.Document.recompute()
+    after = piece_summary(chop)
+    assert after != before
+    changed = [a for a, b in zip(after, before) if a != b]
+    assert len(changed) >= 2
+    total_before = sum(v for _, v in before)
+    assert sum(v for _, v in after) == pytest.approx(total_before, rel=1e-4)
+
+
+def test_document_saves_reopens_and_recomputes_to_the_same_pieces(chopped, tmp_path, App):
+    from ChopperWorkbench.cad import document, features
+    source, chop = chopped
+    before = piece_summary(chop)
+    path = str(tmp_path / "chopped.FCStd")
+    chop_name = chop.Name
+    source.Document.saveAs(path)
+    App.closeDocument(source.Document.Name)
+    reopened = App.openDocument(path)
+    try:
+        chop2 = reopened.getObject(chop_name)
+        assert isinstance(chop2.Proxy, features.Chop)
+        pieces = document.pieces_of(chop2)
+        assert all(isinstance(p.Proxy, features.Piece) for p in pieces)
+        for p in pieces:
+            p.touch()
+        reopened.recompute()
+        assert piece_summary(chop2) == before
+        assert features.plan_of(chop2).leaves
+    finally:
+        App.closeDocument(reopened.Name)
+
+
+def test_a_failed_build_leaves_the_document_as_it_was(doc, bracket):
+    from ChopperWorkbench.cad import document
+    from ChopperWorkbench.core.plan import Cut, Plan
+    source = doc.addObject("Part::Feature", "Bracket")
+    source.Shape = bracket
+    names = sorted(o.Name for o in doc.Objects)
+    # a plan whose cut misses the solid leaves one side empty: the recompute must fail
+    plan = Plan(cuts=[Cut(0, (1.0, 0.0, 0.0), 5000.0, 1, 2)], leaves=[1, 2])
+    with pytest.raises(Exception):
+        document.build(doc, source, plan, SearchSettings(printer=PRINTER))
+    assert sorted(o.Name for o in doc.Objects) == names
+
+
+def test_object_without_a_solid_is_refused(doc, App):
+    import Part
+    from ChopperWorkbench.cad import document, shapes
+    face = doc.addObject("Part::Feature", "Sheet")
+    face.Shape = Part.makePlane(10, 10)
+    with pytest.raises(shapes.ShapeError, match="no solid"):
+        document.chop_selected(doc, face)

@@ -1,0 +1,166 @@
+"""`chopper chop` as a user runs it: a real process, real files written and read back."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, corpus_case
+
+
+def chopper(*args, cwd=None):
+    """Run the command line; returns (exit code, stdout, stderr)."""
+    run = subprocess.run([sys.executable, "-m", "ChopperWorkbench.cli", "chop", *map(str, args)],
+                         capture_output=True, text=True, cwd=cwd or ROOT, timeout=900)
+    return run.returncode, run.stdout, run.stderr
+
+
+def read_back(out, App, printer):
+    """Check the output folder independently of the run: every STEP reads back as a valid solid
+    that fits the printer in its reported rotation; returns the report."""
+    import Part
+    with open(os.path.join(out, "report.json")) as f:
+        report = json.load(f)
+    assert report["schema"] == "chopper-report/1"
+    assert report["printer_mm"] == list(printer)
+    total = 0.0
+    from ChopperWorkbench.cad import shapes
+    for piece in report["pieces"]:
+        assert piece["fits"] is True
+        shape = Part.Shape()
+        shape.read(os.path.join(out, piece["step"]))
+        assert shape.Solids and shape.isValid()
+        vertices, _ = shapes.tessellate(shape, 0.02)
+        turned = vertices @ np.array(piece["print_rotation"]).T
+        extents = turned.max(axis=0) - turned.min(axis=0)
+        assert np.all(extents <= np.array(printer) + 1e-3), (piece["name"], extents)
+        assert os.path.getsize(os.path.join(out, piece["stl"])) > 84
+        total += shapes.precise_volume(shape)
+    assert total == pytest.approx(report["input"]["volume_mm3"], rel=1e-4)
+    assert len(report["cuts"]) == len(report["pieces"]) - 1
+    assert set(report["timings_s"]) >= {"search", "cad", "export", "total"}
+    return report
+
+
+@pytest.mark.parametrize("name", ["trimesh_featuretype.step", "Bunny-LowPoly.stl",
+                                  "moon_wrench.stl"])
+def test_corpus_case_chops_into_fitting_valid_pieces(name, tmp_path, App):
+    case = corpus_case(name)
+    printer = tuple(float(v) for v in case["printer_mm"])
+    out = tmp_path / "out"
+    code, stdout, stderr = chopper(case["path"], "--scale", case["scale"], "--printer",
+                                   "x".join(f"{v:g}" for v in printer), "--out", out)
+    assert code == 0, stderr
+    assert "step 1:" in stdout
+    report = read_back(out, App, printer)
+    assert len(report["pieces"]) >= 2
+    # the document reopens with working proxies and the same pieces
+    doc = App.openDocument(str(out / report["document"]))
+    try:
+        pieces = [o for o in doc.Objects if o.TypeId == "Part::FeaturePython"
+                  and type(o.Proxy).__name__ == "Piece"]
+        assert len(pieces) == len(report["pieces"])
+    finally:
+        App.closeDocument(doc.Name)
+
+
+def test_model_that_fits_gives_one_piece_and_no_cuts(tmp_path, App):
+    case = corpus_case("moon_wrench.stl")
+    code, _, stderr = chopper(case["path"], "--printer", "300x300x300", "--out", tmp_path / "o",
+                              "--quiet")
+    assert code == 0, stderr
+    report = read_back(tmp_path / "o", App, (300.0, 300.0, 300.0))
+    assert len(report["pieces"]) == 1 and report["cuts"] == []
+
+
+def test_fcstd_input_takes_the_labelled_solid(tmp_path, App):
+    import Part
+    doc = App.newDocument("TwoSolids")
+    for label, length in (("Small", 50), ("Long", 300)):
+        obj = doc.addObject("Part::Feature", label)
+        obj.Label, obj.Shape = label, Part.makeBox(length, 40, 40)
+    path = str(tmp_path / "two.FCStd")
+    doc.saveAs(path)
+    App.closeDocument(doc.Name)
+    before = open(path, "rb").read()
+    code, _, stderr = chopper(path, "--object", "Long", "--printer", "200x200x200",
+                              "--out", tmp_path / "o", "--quiet")
+    assert code == 0, stderr
+    report = read_back(tmp_path / "o", App, (200.0, 200.0, 200.0))
+    assert report["input"]["volume_mm3"] == pytest.approx(300 * 40 * 40, rel=1e-6)
+    assert open(path, "rb").read() == before           # the input document is untouched
+    code, _, stderr = chopper(path, "--object", "Nope", "--printer", "200x200x200",
+                              "--out", tmp_path / "o2")
+    assert code == 2 and "no solid labelled 'Nope'" in stderr
+
+
+def _write(path, text):
+    path.write_text(text)
+    return path
+
+
+OPEN_STL = """solid open
+facet normal 0 0 1
+outer loop
+vertex 0 0 0
+vertex 10 0 0
+vertex 0 10 0
+endloop
+endfacet
+endsolid open
+"""
+
+
+@pytest.mark.parametrize("make_input, printer, message", [
+    (lambda d: d / "missing.step", "200x200x200", "not found"),
+    (lambda d: _write(d / "model.xyz", "1 2 3"), "200x200x200", "unknown input type"),
+    (lambda d: _write(d / "empty.step", ""), "200x200x200", "is empty"),
+    (lambda d: _write(d / "open.stl", OPEN_STL), "200x200x200", "not closed"),
+    (lambda d: _write(d / "junk.step", "ISO-10303-21;\nthis is not step\n"), "200x200x200",
+     "could not read"),
+    (lambda d: corpus_case("moon_wrench.stl")["path"], "200x0x200", "more than 0 mm"),
+    (lambda d: corpus_case("moon_wrench.stl")["path"], "200x200", "not a printer size"),
+])
+def test_bad_input_gives_one_line_exit_2_and_no_output(make_input, printer, message, tmp_path):
+    out = tmp_path / "out"
+    code, _, stderr = chopper(make_input(tmp_path), "--printer", printer, "--out", out)
+    assert code == 2, stderr
+    assert message in stderr
+    assert "Traceback" not in stderr and len(stderr.strip().splitlines()) == 1
+    assert not out.exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out")]   # no staging left
+
+
+def test_step_with_no_solid_is_refused(tmp_path, App):
+    import Part
+    face = Part.makePlane(10, 10)
+    path = str(tmp_path / "face.step")
+    face.exportStep(path)
+    code, _, stderr = chopper(path, "--printer", "200x200x200", "--out", tmp_path / "o")
+    assert code == 2 and "no solid" in stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_output_folder_with_files_is_refused_unless_overwrite(tmp_path, App):
+    case = corpus_case("moon_wrench.stl")
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    code, _, stderr = chopper(case["path"], "--printer", "300x300x300", "--out", out)
+    assert code == 2 and "already holds files" in stderr
+    assert (out / "keep.txt").read_text() == "mine"
+    code, _, stderr = chopper(case["path"], "--printer", "300x300x300", "--out", out,
+                              "--overwrite", "--quiet")
+    assert code == 0, stderr
+    assert not (out / "keep.txt").exists() and (out / "report.json").exists()
+
+
+def test_help_explains_every_option():
+    code, stdout, _ = chopper("--help")
+    assert code == 0
+    for option in ("--printer", "--out", "--scale", "--beam-width", "--plane-spacing",
+                   "--connector", "--object", "--quiet", "--overwrite"):
+        assert option in stdout
