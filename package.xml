@@ -29,5 +29,6 @@
   <depend type="python">trimesh</depend>
   <depend type="python">shapely</depend>
   <depend type="python">networkx</depend>
-  <depend type="python" optional="true">manifold3d</depend>
+  <depend type="python">rtree</depend>
+  <depend type="python">mapbox-earcut</depend>
 </package>

@@ -137,3 +137,18 @@ def test_object_without_a_solid_is_refused(doc, App):
     face.Shape = Part.makePlane(10, 10)
     with pytest.raises(shapes.ShapeError, match="no solid"):
         document.chop_selected(doc, face)
+
+
+def test_editing_the_source_and_recomputing_updates_the_pieces(doc):
+    from ChopperWorkbench.cad import document
+    box = doc.addObject("Part::Box", "Bar")
+    box.Length, box.Width, box.Height = 450, 60, 60
+    doc.recompute()
+    chop = document.chop_selected(doc, box, SearchSettings(printer=PRINTER, beam_width=1,
+                                                           plane_spacing=10))
+    pieces = document.pieces_of(chop)
+    assert sum(p.Shape.Volume for p in pieces) == pytest.approx(450 * 60 * 60, rel=1e-9)
+    box.Width = 80
+    doc.recompute()
+    assert sum(p.Shape.Volume for p in pieces) == pytest.approx(450 * 80 * 60, rel=1e-9)
+    assert all(p.FitsPrinter for p in pieces)

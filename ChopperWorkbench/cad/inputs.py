@@ -38,7 +38,7 @@ def load(path, scale=1.0, object_label=None):
     label = os.path.splitext(os.path.basename(path))[0]
     warnings = []
     if suffix in MESH_SUFFIXES:
-        shape = _read_mesh(path, scale)
+        shape = _read_mesh(path, scale, warnings)
     else:
         shape = _read_document(path, object_label, warnings) if suffix in DOCUMENT_SUFFIXES \
             else _read_cad(path)
@@ -87,16 +87,19 @@ def _read_document(path, object_label, warnings):
 
 
 def _pick_solid(shape, path, warnings):
+    """The file's solids: one Solid, or all of them as a Compound chopped as one model (a piece
+    may then hold parts of several bodies). Loose faces or shells beside them are reported."""
     solids = shape.Solids
     if len(solids) <= 1:
         return solids[0] if solids else shape
-    largest = max(solids, key=lambda s: s.Volume)
-    warnings.append(f"{path} holds {len(solids)} separate solids; chopping the largest "
-                    f"({largest.Volume:.0f} mm³) and leaving the other {len(solids) - 1} out")
-    return largest
+    if len(shape.Shells) > sum(len(s.Shells) for s in solids):
+        warnings.append(f"{path} also holds faces or shells that are not solids; they are left out")
+    warnings.append(f"{path} holds {len(solids)} separate solids; they are chopped together as "
+                    "one model")
+    return Part.makeCompound(solids)
 
 
-def _read_mesh(path, scale):
+def _read_mesh(path, scale, warnings):
     import trimesh
     try:
         mesh = trimesh.load(path, force="mesh")
@@ -108,4 +111,8 @@ def _read_mesh(path, scale):
         mesh = prepare_mesh(mesh.vertices * scale, mesh.faces)
     except ValueError as error:
         raise shapes.ShapeError(f"{path}: {error}") from None
-    return shapes.solid_from_mesh(mesh.vertices, mesh.faces)
+    shape = shapes.solid_from_mesh(mesh)
+    if len(shape.Solids) > 1:
+        warnings.append(f"{path} holds {len(shape.Solids)} separate bodies; they are chopped "
+                        "together as one model")
+    return shape

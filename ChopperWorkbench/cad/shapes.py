@@ -37,8 +37,9 @@ def search_deflection(shape):
 
 
 def tessellate(shape, deflection, angular=0.35):
-    """Closed triangle mesh of the shape: (vertices (n, 3) mm, faces (m, 3) int)."""
-    mesh = MeshPart.meshFromShape(Shape=shape, LinearDeflection=deflection,
+    """Closed triangle mesh of the shape: (vertices (n, 3) mm, faces (m, 3) int). Meshes a copy:
+    OCC would otherwise store the triangulation in the caller's shape (the user's model)."""
+    mesh = MeshPart.meshFromShape(Shape=shape.copy(), LinearDeflection=deflection,
                                   AngularDeflection=angular, Relative=False)
     points, facets = mesh.Topology
     return (np.array([(p.x, p.y, p.z) for p in points], float).reshape(-1, 3),
@@ -55,16 +56,26 @@ def precise_volume(shape):
     return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
 
 
-def solid_from_mesh(vertices, faces):
-    """A B-rep solid with one planar face per triangle (the mesh must be closed)."""
+def solid_from_mesh(mesh):
+    """B-rep solid(s) from a closed, outward-oriented trimesh, one planar face per triangle.
+    Each separate body becomes a solid (a shell must be connected); an inward-facing body is a
+    void inside another and is cut out of it. Returns a Solid or a Compound of solids."""
     import Mesh
-    mesh = Mesh.Mesh([[tuple(vertices[i]) for i in tri] for tri in faces])
-    shell = Part.Shape()
-    shell.makeShapeFromMesh(mesh.Topology, 1e-6)
-    solid = Part.Solid(Part.Shell(shell.Faces))
-    if solid.Volume < 0:
-        solid.reverse()
-    return solid
+    material, voids = [], []
+    for body in mesh.split(only_watertight=False):
+        shell = Part.Shape()
+        shell.makeShapeFromMesh(Mesh.Mesh(body.vertices[body.faces].tolist()).Topology, 1e-6)
+        solid = Part.Solid(Part.Shell(shell.Faces))
+        if body.volume < 0:
+            solid.reverse()
+            voids.append(solid)
+        else:
+            material.append(solid)
+    shape = material[0] if len(material) == 1 else Part.makeCompound(material)
+    if voids:
+        shape = shape.cut(voids)
+        shape = shape.Solids[0] if len(shape.Solids) == 1 else Part.makeCompound(shape.Solids)
+    return shape
 
 
 def solids_of(shape):
@@ -86,7 +97,7 @@ def cut_piece(source, steps):
     """The source solid intersected with a BSP cell: steps = [(normal, offset, side)], side −1 for
     the n·x ≤ offset half. Returns a Solid, or a Compound of solids when the cell holds several."""
     size = 2 * source.BoundBox.DiagonalLength + 1.0
-    shape = source
+    shape = source.copy()  # OCC's booleans add p-curves to their arguments' edges in place
     for normal, offset, side in steps:
         shape = shape.common(halfspace(normal, offset, side, size))
         if not solids_of(shape):

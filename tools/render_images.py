@@ -1,0 +1,209 @@
+#!/usr/bin/env python3
+"""Render the README pictures of the demo chop with the real FreeCAD GUI under Xvfb.
+
+    .venv/bin/python tools/render_images.py [out/demo/shelf_bracket.FCStd]
+
+writes docs/images/demo_source.png, demo_pieces.png and demo_cuts.png (900x600, white).
+FreeCAD runs with a throw-away HOME, so the user's own configuration is never read or written,
+and the document is never saved: the exploded copies made for the picture stay out of it.
+"""
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+DEFAULT_DOC = REPO / "out" / "demo" / "shelf_bracket.FCStd"
+IMAGES = REPO / "docs" / "images"
+NAMES = ("demo_source.png", "demo_pieces.png", "demo_cuts.png")
+FREECAD = "/usr/lib/freecad/bin/freecad-python3"
+TIMEOUT_S = 180
+WIDTH, HEIGHT = 900, 600
+EXPLODE = 0.08  # of the model diagonal, piece by piece away from the model centre
+
+# Runs inside FreeCAD's GUI; paths come in through the environment.
+GUI_SCRIPT = r'''
+import os, sys, traceback
+import FreeCAD as App
+import FreeCADGui as Gui
+import Part
+from ChopperWorkbench.gui.view_providers import piece_colour
+
+def kind(obj):
+    return type(getattr(obj, "Proxy", None)).__name__
+
+def draw():
+    # saveImage renders offscreen, but the camera, fitAll and visibility changes only settle
+    # after the event loop has run a few times.
+    for _ in range(5):
+        Gui.updateGui()
+
+def camera(turn=0, tilt=0):
+    """The isometric camera turned `turn` degrees about world Z and tilted `tilt` degrees
+    about its own horizontal axis (positive: from lower down)."""
+    view = Gui.ActiveDocument.ActiveView
+    view.viewIsometric()
+    return App.Rotation(App.Vector(0, 0, 1), turn).multiply(
+        view.getCameraOrientation()).multiply(App.Rotation(App.Vector(1, 0, 0), tilt))
+
+def shoot(name, visible, orientation=None):
+    """Save the objects in `visible` alone, isometric unless told another camera orientation."""
+    for obj in doc.Objects:
+        if hasattr(obj, "ViewObject") and obj.ViewObject is not None:
+            obj.ViewObject.Visibility = obj in visible
+    view = Gui.ActiveDocument.ActiveView
+    view.viewIsometric()
+    if orientation is not None:
+        view.setCameraOrientation(orientation)
+    view.fitAll()
+    draw()
+    view.saveImage(os.path.join(os.environ["RENDER_OUT"], name), %(w)d, %(h)d, "White")
+
+code = 1
+try:
+    doc = App.openDocument(os.environ["RENDER_DOC"])
+    Gui.ActiveDocument.ActiveView.setAxisCross(False)
+    pieces = [o for o in doc.Objects if kind(o) == "Piece"]
+    planes = [o for o in doc.Objects if kind(o) == "CutPlane"]
+    chop = next(o for o in doc.Objects if kind(o) == "Chop")
+    source = chop.Source
+
+    # Default grey makes a dull picture (and a PNG barely over 10 kB): a steel blue instead.
+    source.ViewObject.ShapeColor = (0.55, 0.65, 0.8)
+    shoot("demo_source.png", [source])
+
+    # Exploded view: plain Part::Feature copies, moved away from the model centre. The Pieces'
+    # own Placement would be recomputed from the cuts, and the document is never saved.
+    box = source.Shape.BoundBox
+    centre, push = box.Center, %(explode)f * box.DiagonalLength
+    copies = []
+    for number, piece in enumerate(pieces, 1):
+        shape = piece.Shape.copy()
+        away = shape.BoundBox.Center - centre
+        if away.Length > 1e-9:
+            shape.translate(away.normalize() * push)
+        copy = doc.addObject("Part::Feature", piece.Name + "_exploded")
+        copy.Shape = shape
+        # A document written by the CLI has no GUI data, so every piece would load plain grey:
+        # use the workbench's own palette, in the order the view providers give it.
+        copy.ViewObject.ShapeColor = piece_colour(number)
+        copy.ViewObject.DisplayMode = "Flat Lines"
+        copy.ViewObject.LineWidth = 1.5
+        copies.append(copy)
+    shoot("demo_pieces.png", copies)
+
+    # The cuts: a see-through source and red, half-transparent planes. A CutPlane is a square
+    # sized for the whole model; each is clipped here to the box of the pieces it bounds (the
+    # part of the BSP it splits), which shows where each cut really goes.
+    source.ViewObject.ShapeColor = (0.75, 0.75, 0.75)  # grey: red planes stay red through it
+    source.ViewObject.Transparency = 70
+    shown = [source]
+    for plane in planes:
+        region = App.BoundBox()
+        for piece in pieces:
+            if plane in piece.Cuts:
+                region.add(piece.Shape.BoundBox)
+        if not region.isValid():  # a plane bounding no piece: show it over the whole model
+            region = App.BoundBox(box)
+        region.enlarge(0.03 * box.DiagonalLength)
+        clip = Part.makeBox(region.XLength, region.YLength, region.ZLength,
+                            App.Vector(region.XMin, region.YMin, region.ZMin))
+        copy = doc.addObject("Part::Feature", plane.Name + "_clipped")
+        copy.Shape = plane.Shape.common(clip)
+        copy.ViewObject.ShapeColor = (0.9, 0.1, 0.1)
+        copy.ViewObject.Transparency = 50
+        shown.append(copy)
+    # A plane seen edge-on is only a line (isometric shows one demo plane so). Take the camera
+    # nearest to isometric from which every plane is at least ~17 degrees off edge-on
+    # (|normal . view| >= 0.3), or else the one that shows the worst plane best.
+    normals = [plane.Placement.Rotation.multVec(App.Vector(0, 0, 1)) for plane in planes]
+    def worst(rotation):
+        seen = rotation.multVec(App.Vector(0, 0, -1))
+        return min([abs(n.dot(seen)) for n in normals] or [1.0])
+    tries = sorted(((t, u) for t in range(-20, 21, 5) for u in range(-20, 21, 5)),
+                   key=lambda tu: abs(tu[0]) + abs(tu[1]))
+    views = [camera(*tu) for tu in tries]
+    good = [i for i, v in enumerate(views) if worst(v) >= 0.3]
+    pick = good[0] if good else max(range(len(views)), key=lambda i: worst(views[i]))
+    App.Console.PrintMessage("cuts camera: turn %%d, tilt %%d, worst |n.d| %%.2f\n"
+                             %% (tries[pick] + (worst(views[pick]),)))
+    shoot("demo_cuts.png", shown, views[pick])
+    code = 0
+except Exception:
+    traceback.print_exc()
+sys.stdout.flush()
+sys.stderr.flush()
+# FreeCAD's own shutdown would ask whether to save the changed document.
+os._exit(code)
+''' % {"w": WIDTH, "h": HEIGHT, "explode": EXPLODE}
+
+
+def main(argv):
+    doc = Path(argv[1] if len(argv) > 1 else DEFAULT_DOC).resolve()
+    if not doc.exists():
+        print("%s does not exist: run `make demo` first." % doc, file=sys.stderr)
+        return 2
+    xvfb = shutil.which("xvfb-run")
+    if not (xvfb and os.access(FREECAD, os.X_OK)):
+        print("needs xvfb-run and %s (apt-get install xvfb freecad-python3)" % FREECAD,
+              file=sys.stderr)
+        return 2
+    IMAGES.mkdir(parents=True, exist_ok=True)
+    for name in NAMES:
+        (IMAGES / name).unlink(missing_ok=True)
+
+    with tempfile.TemporaryDirectory(prefix="chopper_render_") as tmp:
+        tmp = Path(tmp)
+        home = tmp / "home"
+        user_data = home / ".local" / "share" / "FreeCAD"
+        user_data.mkdir(parents=True)
+        # The workbench's proxies need trimesh & co.: let FreeCAD's Python see the venv.
+        site = REPO / ".venv" / "lib" / ("python%d.%d" % sys.version_info[:2]) / "site-packages"
+        if site.is_dir():
+            (user_data / "AdditionalPythonPackages").symlink_to(site, target_is_directory=True)
+        script = tmp / "render.py"
+        script.write_text(GUI_SCRIPT)
+        env = {k: v for k, v in os.environ.items()
+               if k not in ("PYTHONPATH", "PYTHONHOME", "QT_QPA_PLATFORM", "DISPLAY")}
+        env.update(HOME=str(home), XDG_DATA_HOME=str(home / ".local" / "share"),
+                   XDG_CONFIG_HOME=str(home / ".config"), XDG_CACHE_HOME=str(home / ".cache"),
+                   # The Start page's web engine crashes when run as root without this.
+                   QTWEBENGINE_CHROMIUM_FLAGS="--no-sandbox",
+                   RENDER_DOC=str(doc), RENDER_OUT=str(IMAGES))
+        # FreeCAD options must come after the script, or 0.20's Python rejects them.
+        cmd = [xvfb, "-a", "-s", "-screen 0 1280x1024x24", FREECAD, str(script),
+               "-M", str(REPO), "--log-file", str(tmp / "freecad.log")]
+        start = time.monotonic()
+        proc = subprocess.Popen(cmd, env=env, cwd=tmp, stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True, start_new_session=True)
+        try:
+            output, _ = proc.communicate(timeout=TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)  # FreeCAD and its Xvfb
+            output, _ = proc.communicate()
+            print(output[-3000:], "\nFreeCAD did not finish in %d s" % TIMEOUT_S, file=sys.stderr)
+            return 1
+        elapsed = time.monotonic() - start
+
+    bad = [n for n in NAMES if not (IMAGES / n).exists() or (IMAGES / n).stat().st_size <= 10_000]
+    if proc.returncode != 0 or bad:
+        print(output[-3000:], file=sys.stderr)
+        print("FreeCAD exit %s; missing or too small: %s" % (proc.returncode, ", ".join(bad)),
+              file=sys.stderr)
+        return 1
+    for line in output.splitlines():
+        if line.startswith("cuts camera:"):
+            print(line)
+    for name in NAMES:
+        print(IMAGES / name)
+    print("rendered in %.1f s" % elapsed)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
