@@ -152,3 +152,28 @@ def test_editing_the_source_and_recomputing_updates_the_pieces(doc):
     doc.recompute()
     assert sum(p.Shape.Volume for p in pieces) == pytest.approx(450 * 80 * 60, rel=1e-9)
     assert all(p.FitsPrinter for p in pieces)
+
+
+def test_mesh_with_an_inner_void_becomes_a_hollow_solid(App, tmp_path):
+    """A closed mesh holding a second, inward-facing shell is one hollow body, not two solids."""
+    import trimesh
+    from ChopperWorkbench.cad import inputs
+    outer = trimesh.creation.box((100, 100, 100))
+    inner = trimesh.creation.box((50, 50, 50))
+    inner.invert()
+    path = str(tmp_path / "hollow.stl")
+    trimesh.util.concatenate([outer, inner]).export(path)
+    model = inputs.load(path)
+    assert len(model.shape.Solids) == 1
+    assert model.shape.Volume == pytest.approx(100 ** 3 - 50 ** 3, rel=1e-9)
+    assert not model.warnings
+
+
+def test_flat_mesh_without_volume_is_refused(tmp_path, App):
+    import trimesh
+    from ChopperWorkbench.cad import inputs, shapes
+    sheet = trimesh.creation.box((100, 100, 1e-9))
+    path = str(tmp_path / "flat.stl")
+    sheet.export(path)
+    with pytest.raises(shapes.ShapeError, match="volume|not closed"):
+        inputs.load(path)

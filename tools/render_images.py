@@ -32,7 +32,6 @@ import os, sys, traceback
 import FreeCAD as App
 import FreeCADGui as Gui
 import Part
-from ChopperWorkbench.gui.view_providers import piece_colour
 
 def kind(obj):
     return type(getattr(obj, "Proxy", None)).__name__
@@ -82,16 +81,14 @@ try:
     box = source.Shape.BoundBox
     centre, push = box.Center, %(explode)f * box.DiagonalLength
     copies = []
-    for number, piece in enumerate(pieces, 1):
+    for piece in pieces:
         shape = piece.Shape.copy()
         away = shape.BoundBox.Center - centre
         if away.Length > 1e-9:
             shape.translate(away.normalize() * push)
         copy = doc.addObject("Part::Feature", piece.Name + "_exploded")
         copy.Shape = shape
-        # A document written by the CLI has no GUI data, so every piece would load plain grey:
-        # use the workbench's own palette, in the order the view providers give it.
-        copy.ViewObject.ShapeColor = piece_colour(number)
+        copy.ViewObject.ShapeColor = piece.ViewObject.ShapeColor  # the workbench's palette
         copy.ViewObject.DisplayMode = "Flat Lines"
         copy.ViewObject.LineWidth = 1.5
         copies.append(copy)

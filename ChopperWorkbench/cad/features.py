@@ -41,6 +41,11 @@ class Proxy:
 
     def onDocumentRestored(self, obj):
         self.ensure_properties(obj)
+        # A document written headless (the command line) has no view providers saved: give the
+        # objects theirs when it is opened in the GUI.
+        if App.GuiUp and obj.ViewObject is not None and obj.ViewObject.Proxy is None:
+            from ..gui.view_providers import attach
+            attach(obj)
 
     def dumps(self):
         return {"type": self.TYPE}

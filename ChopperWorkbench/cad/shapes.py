@@ -66,11 +66,11 @@ def solid_from_mesh(mesh):
         shell = Part.Shape()
         shell.makeShapeFromMesh(Mesh.Mesh(body.vertices[body.faces].tolist()).Topology, 1e-6)
         solid = Part.Solid(Part.Shell(shell.Faces))
-        if body.volume < 0:
+        if solid.Volume < 0:
             solid.reverse()
-            voids.append(solid)
-        else:
-            material.append(solid)
+        # The mesh's orientation, not the solid's (OCC orients a closed shell outward), tells
+        # a void from material.
+        (voids if body.volume < 0 else material).append(solid)
     shape = material[0] if len(material) == 1 else Part.makeCompound(material)
     if voids:
         shape = shape.cut(voids)

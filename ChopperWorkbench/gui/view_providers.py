@@ -48,6 +48,10 @@ def attach(obj):
         obj.ViewObject.ShapeColor = (0.9, 0.2, 0.2)
         obj.ViewObject.Visibility = False
     elif isinstance(proxy, features.Piece):
-        count = len([o for o in obj.Document.Objects if isinstance(getattr(o, "Proxy", None),
-                                                                   features.Piece)])
-        obj.ViewObject.ShapeColor = piece_colour(count)
+        obj.ViewObject.ShapeColor = piece_colour(_serial(obj.Name))
+
+
+def _serial(name):
+    """0 for 'Piece', 1 for 'Piece001', ...: the order FreeCAD named the pieces in."""
+    digits = name[len(name.rstrip("0123456789")):]
+    return int(digits) if digits else 0
