@@ -177,3 +177,18 @@ def test_flat_mesh_without_volume_is_refused(tmp_path, App):
     sheet.export(path)
     with pytest.raises(shapes.ShapeError, match="volume|not closed"):
         inputs.load(path)
+
+
+def test_a_solid_far_from_the_origin_is_cut_right(doc, App):
+    """Regression: the half-spaces were seeded by a plane face centred at the origin, which did
+    not cover a part lying a diagonal away (corpus fandisk.obj lost a piece)."""
+    import Part
+    from ChopperWorkbench.cad import document
+    bar = doc.addObject("Part::Feature", "FarBar")
+    bar.Shape = Part.makeBox(450, 60, 60, App.Vector(100, 3000, -2000))
+    chop = document.chop_selected(doc, bar, SearchSettings(printer=PRINTER, beam_width=1,
+                                                           plane_spacing=10))
+    pieces = document.pieces_of(chop)
+    assert len(pieces) == 3
+    assert sum(p.Shape.Volume for p in pieces) == pytest.approx(450 * 60 * 60, rel=1e-9)
+    assert all(p.FitsPrinter and p.Shape.isValid() for p in pieces)

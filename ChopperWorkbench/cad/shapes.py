@@ -83,11 +83,14 @@ def solids_of(shape):
     return list(shape.Solids)
 
 
-def halfspace(normal, offset, side, size):
-    """The half-space side·(n·x − offset) ≥ 0 as an OCC solid; ``size`` bounds the plane face
-    that seeds it and must exceed the part's extent."""
+def halfspace(normal, offset, side, around):
+    """The half-space side·(n·x − offset) ≥ 0 as an OCC solid. OCC builds it from a finite plane
+    face, which must cover the shape being cut: the face is centred on the projection of the
+    BoundBox ``around`` onto the plane and reaches past its diagonal."""
     n = App.Vector(*normal)
-    centre = n * offset
+    centre = around.Center
+    centre = centre - n * (n.dot(centre) - offset)
+    size = around.DiagonalLength + 1.0
     face = Part.makePlane(2 * size, 2 * size, App.Vector(-size, -size, 0))
     face.Placement = App.Placement(centre, App.Rotation(App.Vector(0, 0, 1), n))
     return face.makeHalfSpace(centre + n * (side * size))
@@ -96,10 +99,9 @@ def halfspace(normal, offset, side, size):
 def cut_piece(source, steps):
     """The source solid intersected with a BSP cell: steps = [(normal, offset, side)], side −1 for
     the n·x ≤ offset half. Returns a Solid, or a Compound of solids when the cell holds several."""
-    size = 2 * source.BoundBox.DiagonalLength + 1.0
     shape = source.copy()  # OCC's booleans add p-curves to their arguments' edges in place
     for normal, offset, side in steps:
-        shape = shape.common(halfspace(normal, offset, side, size))
+        shape = shape.common(halfspace(normal, offset, side, source.BoundBox))
         if not solids_of(shape):
             raise ShapeError("the cut planes leave nothing of this piece; move or delete a plane")
     solids = solids_of(shape)

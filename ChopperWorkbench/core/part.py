@@ -16,6 +16,7 @@ class Part:
     frame: np.ndarray        # (3, 3) rows: axes of that box
     permutation: int         # printer-axis assignment reaching theta (obb.AXIS_PERMUTATIONS)
     extents: np.ndarray      # (3,) the box's extents along frame, mm
+    obb_frame: np.ndarray    # (3, 3) rows: axes of the part's minimum OBB (candidate normals)
 
     @property
     def fits(self):
@@ -29,14 +30,15 @@ class Part:
         volume = float(mesh.volume)
         points = mesh.vertices
         best = None
-        for frame in (obb.minimum_obb_frame(points), *known_frames):
+        obb_frame = obb.minimum_obb_frame(points)
+        for frame in (obb_frame, *known_frames):
             extents, _ = obb.extents_in_frame(points, frame)
             t, perm = obb.theta(extents, printer)
             key = (int(t), float(np.prod(extents)))
             if best is None or key < best[0]:
                 best = (key, np.asarray(frame, float), int(perm), extents)
         (t, _), frame, perm, extents = best
-        return cls(mesh, volume, t, frame, perm, extents)
+        return cls(mesh, volume, t, frame, perm, extents, obb_frame)
 
 
 def prepare_mesh(vertices, faces):

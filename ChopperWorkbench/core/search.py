@@ -125,7 +125,7 @@ def _extend(tree, context, settings):
     other_theta = np.array([p.theta for p in others], float)
     other_volume = np.array([p.volume for p in others], float)
 
-    normals = np.vstack([uniform_normals(settings.normal_subdivisions), part.frame])
+    normals = np.vstack([uniform_normals(settings.normal_subdivisions), part.obb_frame])
     batches, totals = [], []
     for normal in normals:
         batch = evaluate_normal(part, normal, settings.plane_spacing, context.printer)
