@@ -40,6 +40,34 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"chopper: {message} (see 'chopper chop --help')\n")
 
 
+def weight(text):
+    """'seam=0.2' → ('seam', 0.2)."""
+    name, _, value = text.partition("=")
+    try:
+        return name.strip(), float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not NAME=VALUE, e.g. seam=0.2") from None
+
+
+def vector(text):
+    """'0,0,1' → (0.0, 0.0, 1.0), not all zero."""
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3 or not any(values):
+        raise argparse.ArgumentTypeError(f"'{text}' is not a direction; write X,Y,Z, e.g. 0,0,1")
+    return values
+
+
+def face_names(text):
+    """'Face3,Face7' → ['Face3', 'Face7']."""
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not all(n.startswith("Face") and n[4:].isdigit() for n in names):
+        raise argparse.ArgumentTypeError(f"'{text}' is not a list of faces like Face3,Face7")
+    return names
+
+
 def _parser():
     parser = _Parser(
         prog="chopper", description="Split a model too big for a 3D printer into printable "
@@ -68,7 +96,25 @@ def _parser():
     chop.add_argument("--plane-spacing", type=float, default=5.0, metavar="MM",
                       help="distance between candidate cut offsets, in mm (default 5)")
     chop.add_argument("--connector", choices=["none"], default="none",
-                      help="joints on the cut faces: 'none' (glue only) for now")
+                      help="joints on the cut faces: 'none' (glue only) for now; the search "
+                      "then does not need room for connectors")
+    chop.add_argument("--connector-radius", type=float, default=5.0, metavar="MM",
+                      help="circumradius of the connectors the search keeps room for, and "
+                      "with it the fragility threshold (3 × radius); default 5")
+    chop.add_argument("--weight", action="append", default=[], metavar="NAME=VALUE",
+                      type=weight, help="objective weight α (repeatable): part, util, "
+                      "connector, fragility, seam, symmetry, structure; 0 switches one off. "
+                      "Defaults are the paper's: 1, 0.05, 1, 1, 0.1, 0.25, and structure 1 "
+                      "when --upright is given")
+    chop.add_argument("--upright", type=vector, metavar="X,Y,Z",
+                      help="the model's up direction in use: turns on the structural objective "
+                      "(cuts avoid the sections most stressed by its own weight)")
+    chop.add_argument("--avoid-faces", type=face_names, default=[], metavar="Face3,Face7",
+                      help="CAD input: faces where seams should not run")
+    chop.add_argument("--prefer-faces", type=face_names, default=[], metavar="Face1",
+                      help="CAD input: faces where seams may run")
+    chop.add_argument("--workers", type=int, default=0, metavar="N",
+                      help="processes evaluating cuts (default: all cores)")
     chop.add_argument("--overwrite", action="store_true",
                       help="replace DIR if it already holds files")
     chop.add_argument("--quiet", action="store_true", help="print nothing but errors")
@@ -104,11 +150,24 @@ def chop_command(args, say):
     except FreeCADMissing as error:
         raise UsageError(str(error)) from None
     from .cad import document, export, inputs, shapes
+    from .core.objectives import DEFAULT_WEIGHTS
     from .core.search import SearchError, SearchSettings
 
     started = time.perf_counter()
+    weights = dict(DEFAULT_WEIGHTS, structure=1.0 if args.upright else 0.0)
+    if args.connector == "none":
+        weights["connector"] = 0.0
+    for name, value in args.weight:
+        if name not in weights:
+            raise UsageError(f"unknown objective '{name}' in --weight; use one of "
+                             + ", ".join(weights))
+        weights[name] = value
+    if args.connector_radius <= 0:
+        raise UsageError("--connector-radius must be a positive length in mm")
     settings = SearchSettings(printer=args.printer, beam_width=args.beam_width,
-                              plane_spacing=args.plane_spacing)
+                              plane_spacing=args.plane_spacing, weights=weights,
+                              connector_radius=args.connector_radius, upright=args.upright,
+                              workers=args.workers)
     try:
         with export.staged_folder(args.out, args.overwrite) as staging:
             model = inputs.load(args.input, args.scale, args.object)
@@ -128,9 +187,12 @@ def chop_command(args, say):
             try:
                 source = doc.addObject("Part::Feature", "Source")
                 source.Label, source.Shape = model.label, model.shape
-                plan, search_info = document.plan_for(model.shape, settings, progress)
+                plan, search_info = document.plan_for(model.shape, settings, progress,
+                                                      avoid=args.avoid_faces,
+                                                      prefer=args.prefer_faces)
                 searched = time.perf_counter()
-                chop = document.build(doc, source, plan, settings)
+                chop = document.build(doc, source, plan, settings, args.avoid_faces,
+                                      args.prefer_faces)
                 _check_pieces(chop, model.shape)
                 built = time.perf_counter()
                 files = export.write_pieces(chop, staging)

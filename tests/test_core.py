@@ -9,7 +9,11 @@ from ChopperWorkbench.core.candidates import evaluate_normal, offsets_along
 from ChopperWorkbench.core.normals import uniform_normals
 from ChopperWorkbench.core.part import Part, cut_mesh, prepare_mesh
 from ChopperWorkbench.core.plan import ABOVE, BELOW, Plan
+from ChopperWorkbench.core.problem import Problem
 from ChopperWorkbench.core.search import SearchSettings, search
+
+# The objectives of the first issue only: part count and utilization.
+BASIC = {"part": 1.0, "util": 0.05}
 
 
 def closed(mesh):
@@ -46,9 +50,11 @@ def test_theta_tiles_the_box_with_printer_volumes_in_the_best_orientation(extent
 def test_batched_volumes_and_extents_match_real_cuts():
     mesh = closed(trimesh.creation.icosphere(3, radius=100))
     printer = np.array([80.0, 80.0, 80.0])
-    part = Part.from_mesh(mesh, printer)
+    problem = Problem(mesh, SearchSettings(printer=tuple(printer), plane_spacing=7.0,
+                                           weights=BASIC))
+    part = Part.from_mesh(mesh, problem)
     normal = np.array([0.3, 0.5, 0.8]) / np.linalg.norm([0.3, 0.5, 0.8])
-    batch = evaluate_normal(part, normal, 7.0, printer)
+    batch = evaluate_normal(part, normal, problem)
     assert np.allclose(batch.volume.sum(axis=0), mesh.volume)
     for j in (0, 5, len(batch.offsets) // 2, len(batch.offsets) - 1):
         below, above = cut_mesh(mesh, normal, batch.offsets[j])
@@ -70,14 +76,16 @@ def test_offsets_are_evenly_spaced_strictly_inside_the_part():
 
 
 def test_a_part_that_fits_needs_no_cut():
-    plan = search(closed(trimesh.creation.box((50, 60, 70))), SearchSettings(printer=(100, 100, 100)))
+    plan = search(closed(trimesh.creation.box((50, 60, 70))), SearchSettings(printer=(100, 100, 100),
+                                                                          weights=BASIC))
     assert plan.cuts == [] and plan.leaves == [0]
 
 
 def test_search_partitions_a_long_bar_into_fitting_parts():
     bar = closed(trimesh.creation.box((450, 60, 60)))
     steps = []
-    plan = search(bar, SearchSettings(printer=(200, 200, 200), beam_width=2, plane_spacing=10),
+    plan = search(bar, SearchSettings(printer=(200, 200, 200), beam_width=2, plane_spacing=10,
+                                 weights=BASIC),
                   progress=steps.append)
     assert len(plan.leaves) == 3 and len(plan.cuts) == 2
     assert plan.objective["part"] == pytest.approx(1.0)        # Σ Θ = 3 = Θ0
@@ -98,14 +106,16 @@ def test_utilization_prefers_large_parts():
     """A 300 mm bar for a 200 mm printer: any cut gives two fitting parts; the utilization term
     makes the worst part as large as it can be, so the cut lands near the middle."""
     bar = closed(trimesh.creation.box((300, 40, 40)))
-    plan = search(bar, SearchSettings(printer=(200, 200, 200), beam_width=1, plane_spacing=5))
+    plan = search(bar, SearchSettings(printer=(200, 200, 200), beam_width=1, plane_spacing=5,
+                                                weights=BASIC))
     (cut,) = plan.cuts
     assert abs(cut.offset * cut.normal[0]) < 10 and abs(cut.normal[0]) > 0.99
 
 
 def test_plan_round_trips_through_json_and_gives_paths():
     bar = closed(trimesh.creation.box((450, 60, 60)))
-    plan = search(bar, SearchSettings(printer=(200, 200, 200), beam_width=1, plane_spacing=10))
+    plan = search(bar, SearchSettings(printer=(200, 200, 200), beam_width=1, plane_spacing=10,
+                                                weights=BASIC))
     again = Plan.from_dict(plan.to_dict())
     assert again.to_dict() == plan.to_dict()
     for leaf in plan.leaves:

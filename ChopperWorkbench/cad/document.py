@@ -2,6 +2,7 @@
 
 A failed or cancelled chop removes everything it added, so the document is left as it was."""
 
+import dataclasses
 import json
 import time
 
@@ -10,6 +11,7 @@ import numpy as np
 import FreeCAD as App
 
 from ..core.part import prepare_mesh
+from ..core.problem import AVOID_PENALTY, PREFER_PENALTY
 from ..core.search import SearchSettings, search
 from . import features, shapes
 
@@ -26,20 +28,39 @@ def source_solid(obj):
     return shapes.validated_solid(shape, f"'{obj.Label}'")
 
 
-def plan_for(shape, settings, progress=None, should_stop=None):
+def plan_for(shape, settings, progress=None, should_stop=None, avoid=(), prefer=()):
     """Run the search on a tessellation of the solid. The printer is shrunk by the tessellation's
-    chord error on each side, so that a piece that fits as a mesh also fits as a B-rep."""
+    chord error on each side, so that a piece that fits as a mesh also fits as a B-rep.
+    ``avoid``/``prefer``: names of the shape's faces ("Face3") where seams should not / should go."""
     deflection = shapes.search_deflection(shape)
-    vertices, faces = shapes.tessellate(shape, deflection)
+    vertices, faces, face_of = shapes.tessellate_faces(shape, deflection)
     mesh = prepare_mesh(vertices, faces)
+    assert len(mesh.faces) == len(faces), "merging vertices must keep the triangles in order"
     margin = 2 * deflection
-    printer = np.asarray(settings.printer, float) - margin
-    searched = SearchSettings(**{**settings.__dict__, "printer": tuple(printer)})
+    printer = tuple(np.asarray(settings.printer, float) - margin)
+    marks = seam_marks(shape, face_of, avoid, prefer)
+    searched = dataclasses.replace(settings, printer=printer, face_penalty=marks)
     plan = search(mesh, searched, progress, should_stop)
     return plan, {"triangles": int(len(mesh.faces)), "deflection_mm": deflection}
 
 
-def build(doc, source_obj, plan, settings):
+def seam_marks(shape, face_of, avoid, prefer):
+    """(m,) seam penalty per triangle from the marked B-rep faces, NaN where unmarked; None
+    without marks."""
+    if not avoid and not prefer:
+        return None
+    marks = np.full(len(face_of), np.nan)
+    for names, penalty in ((prefer, PREFER_PENALTY), (avoid, AVOID_PENALTY)):
+        for name in names:
+            number = int(name[4:]) if name.startswith("Face") and name[4:].isdigit() else 0
+            if not 1 <= number <= len(shape.Faces):
+                raise shapes.ShapeError(f"no face '{name}' on the model (it has Face1 to "
+                                        f"Face{len(shape.Faces)})")
+            marks[face_of == number - 1] = penalty
+    return marks
+
+
+def build(doc, source_obj, plan, settings, avoid=(), prefer=()):
     """Add the Chop, its planes and its pieces for ``plan`` and recompute. Returns the Chop."""
     added = []
     try:
@@ -49,8 +70,12 @@ def build(doc, source_obj, plan, settings):
         chop.PrinterX, chop.PrinterY, chop.PrinterZ = (float(v) for v in settings.printer)
         chop.BeamWidth = int(settings.beam_width)
         chop.PlaneSpacing = float(settings.plane_spacing)
-        chop.WeightPart = float(settings.weights.get("part", 0.0))
-        chop.WeightUtil = float(settings.weights.get("util", 0.0))
+        for name, prop in features.Chop.WEIGHTS.items():
+            setattr(chop, prop, float(settings.weights.get(name, 0.0)))
+        if settings.upright is not None:
+            chop.Upright = App.Vector(*settings.upright)
+        chop.AvoidSeams = [(source_obj, list(avoid))] if avoid else []
+        chop.PreferSeams = [(source_obj, list(prefer))] if prefer else []
         chop.Plan = json.dumps(plan.to_dict())
         size = 1.2 * source_obj.Shape.BoundBox.DiagonalLength
         planes = []

@@ -103,8 +103,7 @@ def report(chop, input_path, files, timings, extra=None):
             "printer_mm": features.Chop.printer(chop).tolist(),
             "pieces": pieces,
             "cuts": cuts,
-            "objective": {"total": plan.objective.get("total"), "part": plan.objective.get("part"),
-                          "util": plan.objective.get("util")},
+            "objective": {k: (None if v != v else v) for k, v in plan.objective.items()},
             "timings_s": timings,
             **(extra or {})}
 

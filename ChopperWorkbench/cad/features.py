@@ -67,8 +67,16 @@ class Chop(Proxy):
         ("App::PropertyLength", "PrinterZ", "Printer", "Build volume, Z", 200.0, 0),
         ("App::PropertyInteger", "BeamWidth", "Search", "Trees kept at each step of the beam search", 4, 0),
         ("App::PropertyLength", "PlaneSpacing", "Search", "Distance between candidate cut offsets", 5.0, 0),
-        ("App::PropertyFloat", "WeightPart", "Search", "α_part: weight of the part-count objective", 1.0, 0),
-        ("App::PropertyFloat", "WeightUtil", "Search", "α_util: weight of the utilization objective", 0.05, 0),
+        ("App::PropertyFloat", "WeightPart", "Objectives", "α_part: number of parts", 1.0, 0),
+        ("App::PropertyFloat", "WeightUtil", "Objectives", "α_util: printer utilization", 0.05, 0),
+        ("App::PropertyFloat", "WeightConnector", "Objectives", "α_connector: room for connectors", 1.0, 0),
+        ("App::PropertyFloat", "WeightFragility", "Objectives", "α_fragility: no thin fins (0 turns it off)", 1.0, 0),
+        ("App::PropertyFloat", "WeightSeam", "Objectives", "α_seam: seams in hidden places", 0.1, 0),
+        ("App::PropertyFloat", "WeightSymmetry", "Objectives", "α_symmetry: cuts that respect the model's symmetry", 0.25, 0),
+        ("App::PropertyFloat", "WeightStructure", "Objectives", "α_structure: no cuts through stressed sections (needs Upright)", 1.0, 0),
+        ("App::PropertyVector", "Upright", "Objectives", "Up direction as printed and used; (0,0,0): no structural analysis", None, 0),
+        ("App::PropertyLinkSubList", "AvoidSeams", "Objectives", "Faces of the source where seams should not run", None, 0),
+        ("App::PropertyLinkSubList", "PreferSeams", "Objectives", "Faces of the source where seams may run", None, 0),
         ("App::PropertyString", "Plan", "Result", "The search's plan (JSON)", None, 1),
     )
 
@@ -78,6 +86,10 @@ class Chop(Proxy):
     @staticmethod
     def printer(obj):
         return np.array([obj.PrinterX.Value, obj.PrinterY.Value, obj.PrinterZ.Value])
+
+    WEIGHTS = {"part": "WeightPart", "util": "WeightUtil", "connector": "WeightConnector",
+               "fragility": "WeightFragility", "seam": "WeightSeam",
+               "symmetry": "WeightSymmetry", "structure": "WeightStructure"}
 
 
 class CutPlane(Proxy):

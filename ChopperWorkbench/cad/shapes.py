@@ -39,11 +39,20 @@ def search_deflection(shape):
 def tessellate(shape, deflection, angular=0.35):
     """Closed triangle mesh of the shape: (vertices (n, 3) mm, faces (m, 3) int). Meshes a copy:
     OCC would otherwise store the triangulation in the caller's shape (the user's model)."""
+    vertices, faces, _ = tessellate_faces(shape, deflection, angular)
+    return vertices, faces
+
+
+def tessellate_faces(shape, deflection, angular=0.35):
+    """Like tessellate, with (m,) the index into shape.Faces of the face each triangle lies on."""
     mesh = MeshPart.meshFromShape(Shape=shape.copy(), LinearDeflection=deflection,
-                                  AngularDeflection=angular, Relative=False)
+                                  AngularDeflection=angular, Relative=False, Segments=True)
     points, facets = mesh.Topology
+    face_of = np.full(len(facets), -1, np.int64)
+    for i in range(mesh.countSegments()):   # segment i is the i-th B-rep face
+        face_of[np.asarray(mesh.getSegment(i), np.int64)] = i
     return (np.array([(p.x, p.y, p.z) for p in points], float).reshape(-1, 3),
-            np.array(facets, np.int64).reshape(-1, 3))
+            np.array(facets, np.int64).reshape(-1, 3), face_of)
 
 
 def precise_volume(shape):

@@ -1,18 +1,34 @@
-"""All cuts of one part along one normal, measured together (paper §3.1: objectives are evaluated
-for every offset of a normal at once).
+"""All cuts of one part along one normal, measured together (paper §3.1: the objectives are
+evaluated for every offset of a normal at once, outside the offset loop).
 
 For each offset d the part splits into ``below`` (n·x <= d) and ``above``. Without building the
 halves we get, exactly:
 - their volumes, by the divergence theorem about a point on the plane, where the cap contributes
   nothing: whole triangles through prefix sums, straddling ones clipped;
 - their extents in a few frames, from prefix extrema of the vertices sorted along n plus the points
-  where edges cross the plane (together they are exactly the halves' vertices)."""
+  where edges cross the plane (together they are exactly the halves' vertices);
+- the seam: the segments where straddling triangles meet the plane, with their penalty;
+and, approximately (on a grid in the plane, against the distance field):
+- interior samples of each cross-section, its connected components and connector sites;
+- whether the cut leaves a thin fin (fragility)."""
 
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import ndimage
 
 from . import obb
+
+
+@dataclass
+class Sections:
+    """Grid samples inside the cross-sections of one batch (all offsets of one normal)."""
+    points: np.ndarray      # (K, 3) mm, on the planes, inside the part
+    index: np.ndarray       # (K,) which offset each sample is on
+    component: np.ndarray   # (K,) connected component, numbered across the whole batch
+    feasible: np.ndarray    # (K,) a connector fits here, with material on both sides
+    cell_area: float        # mm² each sample stands for
+    spacing: float          # mm between samples
 
 
 @dataclass
@@ -23,6 +39,12 @@ class CandidateBatch:
     theta: np.ndarray           # (2, m) Θ of below, above
     frame: np.ndarray           # (2, m) index into frames of the box reaching theta
     frames: np.ndarray          # (f, 3, 3) frames the halves were measured in
+    seam: np.ndarray            # (m,) ∫ p dx along the cross-section's boundary, mm
+    sections: Sections = None   # None when no objective needs them
+    fragile: np.ndarray = None  # (m,) bool: the cut leaves a thin fin; None when not evaluated
+
+    def __len__(self):
+        return len(self.offsets)
 
 
 def offsets_along(heights, spacing):
@@ -38,12 +60,12 @@ def offsets_along(heights, spacing):
 
 
 def _crossings(lo, hi, offsets):
-    """Pairs (element, offset index) with lo[element] < offsets[j] < hi[element]; offsets sorted."""
+    """Pairs (element, offset index) with lo[element] < offsets[j] < hi[element]; offsets sorted.
+    Their number is the total size of the cross-sections, not elements × offsets."""
     first = np.searchsorted(offsets, lo, side="right")
     last = np.searchsorted(offsets, hi, side="left")
     count = np.maximum(last - first, 0)
     element = np.repeat(np.arange(len(lo)), count)
-    # offset index = first[element] + position within that element's run
     run_start = np.repeat(np.cumsum(count) - count, count)
     j = np.repeat(first, count) + (np.arange(count.sum()) - run_start)
     return element, j
@@ -53,8 +75,9 @@ def _det(a, b, c):
     return np.einsum("ij,ij->i", a, np.cross(b, c))
 
 
-def _below_volumes(vertices, faces, normal, heights, offsets):
-    """Volume (m,) of the part under each plane n·x = offsets[j]."""
+def _volumes_and_seams(vertices, faces, face_penalty, normal, heights, offsets):
+    """Volume under each plane n·x = offsets[j], (m,), and the penalty-weighted length of the
+    plane's intersection with the surface, (m,)."""
     a, b, c = (vertices[faces[:, i]] for i in range(3))
     face_h = heights[faces]                                    # (F, 3)
     top, bottom = face_h.max(axis=1), face_h.min(axis=1)
@@ -66,6 +89,7 @@ def _below_volumes(vertices, faces, normal, heights, offsets):
     cum_area = np.concatenate([[0.0], np.cumsum(n_dot_area[order])])
     whole = np.searchsorted(top[order], offsets, side="right")   # triangles with top <= d
     six_volume = cum_det[whole] - offsets * cum_area[whole]
+    seam = np.zeros(len(offsets))
 
     face, j = _crossings(bottom, top, offsets)
     if len(face):
@@ -85,7 +109,9 @@ def _below_volumes(vertices, faces, normal, heights, offsets):
         clipped = np.where(lone_under, _det(A, p_ab, p_ac),
                            _det(p_ab, B, C) + _det(p_ab, C, p_ac))
         six_volume += np.bincount(j, clipped, minlength=len(offsets))
-    return six_volume / 6.0
+        length = np.linalg.norm(p_ab - p_ac, axis=1)
+        seam = np.bincount(j, length * face_penalty[face], minlength=len(offsets))
+    return six_volume / 6.0, seam
 
 
 def _half_extents(vertices, edges, heights, offsets, frames):
@@ -122,25 +148,117 @@ def _half_extents(vertices, edges, heights, offsets, frames):
     return np.where(np.isfinite(extents), extents, 0.0)
 
 
-def evaluate_normal(part, normal, spacing, printer):
-    """Measure every cut of ``part`` along ``normal`` at ``spacing``. Returns a CandidateBatch, or
+def plane_axes(normal):
+    """Two unit vectors (2, 3) spanning the plane normal to ``normal``."""
+    n = np.asarray(normal, float)
+    helper = np.eye(3)[np.argmin(np.abs(n))]
+    u = np.cross(n, helper)
+    u /= np.linalg.norm(u)
+    return np.stack([u, np.cross(n, u)])
+
+
+def part_depth(part, field, points):
+    """Depth (n,) of points inside the part, mm: the input's distance field, limited by the
+    part's cell planes (a point near a previous cut is near the part's boundary)."""
+    depth = field.distance(points)
+    for normal, offset, side in part.cell:
+        depth = np.minimum(depth, side * (points @ np.asarray(normal) - offset))
+    return depth
+
+
+def _sections(part, normal, offsets, settings):
+    """Grid samples inside each cross-section, labelled by connected component, with the
+    connector sites that fit: a sphere of the connector's radius (plus the minimum wall) must be
+    inside the material on the plane and at the connector's half-length on either side."""
+    field, radius, length = settings.field, settings.connector_radius, settings.connector_length
+    axes = plane_axes(normal)
+    flat = part.mesh.vertices @ axes.T
+    low, high = flat.min(axis=0), flat.max(axis=0)
+    spacing = max(float(np.max(high - low)) / settings.grid_size, 0.5 * field.pitch, 1e-3)
+    nu, nv = (np.floor((high - low) / spacing).astype(int) + 1)
+    u = low[0] + spacing * (np.arange(nu) + 0.5 * ((high[0] - low[0]) / spacing - nu + 1))
+    v = low[1] + spacing * (np.arange(nv) + 0.5 * ((high[1] - low[1]) / spacing - nv + 1))
+    uu, vv = np.meshgrid(u, v, indexing="ij")
+    in_plane = uu[..., None] * axes[0] + vv[..., None] * axes[1]          # (nu, nv, 3)
+    grid = offsets[:, None, None, None] * normal + in_plane[None]          # (m, nu, nv, 3)
+    depth = part_depth(part, field, grid.reshape(-1, 3)).reshape(grid.shape[:3])
+    inside = depth > 0
+    # Components within each plane only: no connectivity along the offset axis.
+    structure = np.zeros((3, 3, 3), bool)
+    structure[1] = ndimage.generate_binary_structure(2, 2)
+    labels, _ = ndimage.label(inside, structure=structure)
+    j, iu, iv = np.nonzero(inside)
+    points = grid[j, iu, iv]
+    needed = radius + settings.min_wall
+    fits = depth[j, iu, iv] >= needed
+    for t in (-0.5 * length, 0.5 * length):
+        if fits.any():
+            shifted = points[fits] + t * normal
+            fits[fits] = part_depth(part, field, shifted) >= needed
+    return Sections(points, j, labels[j, iu, iv], fits, spacing ** 2, spacing)
+
+
+def _fragile(part, normal, offsets, settings):
+    """(m,) True where the cut leaves a thin fin or bridge (paper eq. 6). For each vertex whose
+    surface faces along ±n (|n_p·n| > T_n) or that is a local extreme along n, the material
+    behind it reaches the plane within τ without meeting the surface again: the sliver between
+    that surface and the plane is thinner than τ."""
+    mesh = part.mesh
+    heights = mesh.vertices @ normal
+    along = mesh.vertex_normals @ normal
+    fragile = np.zeros(len(offsets), bool)
+    neighbour_h = heights[mesh.edges]
+    higher = np.zeros(len(heights), bool)
+    lower = np.zeros(len(heights), bool)
+    np.logical_or.at(higher, mesh.edges[:, 0], neighbour_h[:, 1] > neighbour_h[:, 0])
+    np.logical_or.at(lower, mesh.edges[:, 0], neighbour_h[:, 1] < neighbour_h[:, 0])
+    for sign, faces_along, extreme in ((1, along > settings.fragility_normal, ~higher),
+                                       (-1, along < -settings.fragility_normal, ~lower)):
+        # sign +1: the surface faces +n, the material (and the plane that thins it) lies below.
+        chosen = np.nonzero(faces_along | extreme)[0]
+        if not len(chosen):
+            continue
+        if len(chosen) > settings.fragility_rays:
+            chosen = chosen[np.linspace(0, len(chosen) - 1, settings.fragility_rays).astype(int)]
+        reach = settings.ray_distance(mesh, mesh.vertices[chosen], -sign * normal)
+        depth = np.minimum(reach, settings.fragility_tau)
+        h = heights[chosen]
+        # Fragile offsets: d in (h - depth, h) for sign +1, (h, h + depth) for sign -1.
+        lo, hi = (h - depth, h) if sign > 0 else (h, h + depth)
+        first = np.searchsorted(offsets, lo, side="right")
+        last = np.searchsorted(offsets, hi, side="left")
+        marks = np.zeros(len(offsets) + 1, int)
+        np.add.at(marks, first, 1)
+        np.add.at(marks, last, -1)
+        fragile |= np.cumsum(marks)[:-1] > 0
+    return fragile
+
+
+def evaluate_normal(part, normal, settings):
+    """Measure every cut of ``part`` along ``normal``. ``settings`` is the search's Problem
+    (spacing, printer, and the fields the enabled objectives need). Returns a CandidateBatch, or
     None when no plane along this normal passes through the part."""
     mesh = part.mesh
     vertices, faces = mesh.vertices, mesh.faces
     normal = np.asarray(normal, float)
     heights = vertices @ normal
-    offsets = offsets_along(heights, spacing)
+    offsets = offsets_along(heights, settings.plane_spacing)
     if len(offsets) == 0:
         return None
-    below = _below_volumes(vertices, faces, normal, heights, offsets)
+    below, seam = _volumes_and_seams(vertices, faces, part.face_penalty, normal, heights, offsets)
     volume = np.stack([below, part.volume - below])
     # Two frames: the parent's box (a child often keeps it) and one aligned with the cut.
     frames = np.stack([part.frame, obb.frame_with_axis(normal, _hull_points(mesh))])
     extents = _half_extents(vertices, mesh.edges_unique, heights, offsets, frames)
-    thetas, _ = obb.theta(extents, printer)                    # (2, m, f)
+    thetas, _ = obb.theta(extents, settings.printer)           # (2, m, f)
     best_frame = thetas.argmin(axis=-1)
     theta = np.take_along_axis(thetas, best_frame[..., None], -1)[..., 0]
-    return CandidateBatch(normal, offsets, volume, theta, best_frame, frames)
+    batch = CandidateBatch(normal, offsets, volume, theta, best_frame, frames, seam)
+    if settings.needs_sections:
+        batch.sections = _sections(part, normal, offsets, settings)
+    if settings.needs_fragility:
+        batch.fragile = _fragile(part, normal, offsets, settings)
+    return batch
 
 
 def _hull_points(mesh):

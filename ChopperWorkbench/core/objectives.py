@@ -1,13 +1,21 @@
 """The objectives that rank BSP trees (paper §3.2). Total f(T) = Σ_k α_k f_k(T).
 
-Every objective scores a batch of candidate trees at once: ``Leaves`` holds, for m candidates
-that share all leaves but the two halves of one cut, the Θ and volume of every leaf. An objective
-returns an (m,) array; +inf rejects a candidate, and the objectives after it are not evaluated for
-that candidate. A materialised tree is scored the same way, as a batch of one."""
+Each objective scores a tree two ways, from one formula:
+- ``batch``: every candidate made by one cut of the tree's target part along one normal (m
+  offsets at once), from the CandidateBatch measurements; returns (m,); +inf rejects a candidate
+  and the objectives after it are not evaluated for it;
+- ``tree``: one materialised tree, from the state it carries (Tree.state)."""
 
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+# Paper §4 weights; α_structure is off unless the user gives an upright direction.
+DEFAULT_WEIGHTS = {"part": 1.0, "util": 0.05, "connector": 1.0, "fragility": 1.0, "seam": 0.1,
+                   "symmetry": 0.25, "structure": 0.0}
+CONNECTOR_RATIO_LIMIT = 10.0        # T_c of eq. 4
+SYMMETRY_SAMPLES_PER_CUT = 48       # points of each cut plane kept for eq. 9
 
 
 @dataclass
@@ -23,20 +31,28 @@ class Leaves:
 
 
 @dataclass
-class Context:
-    """What every objective may need about the whole problem."""
-    printer: np.ndarray     # (3,) mm, as searched (already less the fit margin)
-    theta0: int             # Θ of the input
+class Batch:
+    """What ``batch`` sees: the parent tree, the part being cut, the measurements, the leaves of
+    the m candidate trees (the parent's other leaves, then below, then above) and the rows still
+    alive (not rejected by an earlier objective)."""
+    tree: object
+    target: int
+    cuts: object            # candidates.CandidateBatch
+    leaves: Leaves
+    rows: np.ndarray        # (r,) indices into the m candidates
 
     @property
-    def printer_volume(self):
-        return float(np.prod(self.printer))
+    def m(self):
+        return len(self.rows)
 
 
 class Objective:
     name = ""
 
-    def evaluate(self, context, leaves):
+    def batch(self, problem, b):
+        raise NotImplementedError
+
+    def tree(self, problem, tree):
         raise NotImplementedError
 
 
@@ -44,37 +60,220 @@ class PartCount(Objective):
     """f_part = (1/Θ0) Σ_P Θ(P)   (eq. 2)."""
     name = "part"
 
-    def evaluate(self, context, leaves):
-        return leaves.theta.sum(axis=1) / context.theta0
+    def batch(self, problem, b):
+        return b.leaves.theta[b.rows].sum(axis=1) / problem.theta0
+
+    def tree(self, problem, tree):
+        return sum(tree.parts[i].theta for i in tree.leaves) / problem.theta0
 
 
 class Utilization(Objective):
     """f_util = max_P (1 − V_P / (Θ(P) V))   (eq. 3): penalises parts that waste the printer."""
     name = "util"
 
-    def evaluate(self, context, leaves):
-        return (1.0 - leaves.volume / (leaves.theta * context.printer_volume)).max(axis=1)
+    def batch(self, problem, b):
+        leaves = b.leaves.take(b.rows)
+        return (1.0 - leaves.volume / (leaves.theta * problem.printer_volume)).max(axis=1)
+
+    def tree(self, problem, tree):
+        return max(1.0 - tree.parts[i].volume / (tree.parts[i].theta * problem.printer_volume)
+                   for i in tree.leaves)
 
 
-DEFAULT_WEIGHTS = {"part": 1.0, "util": 0.05}
-ALL_OBJECTIVES = (PartCount(), Utilization())
+class Fragility(Objective):
+    """f_fragility = ∞ when the cut leaves a thin fin or bridge, else 0   (eq. 6)."""
+    name = "fragility"
+
+    def batch(self, problem, b):
+        return np.where(b.cuts.fragile[b.rows], np.inf, 0.0)
+
+    def tree(self, problem, tree):
+        return 0.0  # a rejected cut never becomes a tree
 
 
-def score(context, leaves, weights, objectives=ALL_OBJECTIVES):
-    """Total and per-objective scores of a batch. Returns (total (m,), {name: (m,)}); rejected
-    candidates have total +inf and NaN in the objectives that were skipped for them."""
+class Seam(Objective):
+    """f_seam = (1/Θ0) (Σ_C ε(C) + Σ_{P: Θ(P)>1} (Θ(P) − 1) ε̂(P)), ε(C) = (1/d0) ∫_{∂C} p dx,
+    ε̂(P) = ε of P's latest cut   (eqs. 7–8)."""
+    name = "seam"
+
+    def batch(self, problem, b):
+        tree = b.tree
+        epsilon = b.cuts.seam[b.rows] / problem.d0
+        others = sum((tree.parts[i].theta - 1) * tree.parts[i].last_seam
+                     for i in tree.leaves if i != b.target)
+        theta = b.leaves.theta[b.rows]
+        children = (theta[:, -2] - 1 + theta[:, -1] - 1) * epsilon
+        return (tree.state.seam_sum + epsilon + others + children) / problem.theta0
+
+    def tree(self, problem, tree):
+        future = sum((tree.parts[i].theta - 1) * tree.parts[i].last_seam for i in tree.leaves)
+        return (tree.state.seam_sum + future) / problem.theta0
+
+
+class Symmetry(Objective):
+    """f_symmetry = (1/d0) RMS_p min_q ‖p − reflect(q)‖ over points on all cut planes (eq. 9)."""
+    name = "symmetry"
+
+    def batch(self, problem, b):
+        from .symmetry import symmetry_objective
+        points, index = symmetry_samples(b.cuts.sections, b.rows)
+        return symmetry_objective(problem.symmetry, problem.d0, b.tree.state.symmetry_points,
+                                  points, index, b.m)
+
+    def tree(self, problem, tree):
+        from .symmetry import symmetry_of_points
+        return symmetry_of_points(problem.symmetry, problem.d0, tree.state.symmetry_points)
+
+
+class Structure(Objective):
+    """f_structure = Σ_C (1/A_C) ∫_C (α_t T_t + α_s T_s) dA   (eq. 5)."""
+    name = "structure"
+
+    def batch(self, problem, b):
+        from .structure import structure_objective
+        sections = b.cuts.sections
+        position = _positions(sections.index, b.rows)
+        keep = position >= 0
+        new = structure_objective(problem.stress, b.cuts.normal, sections.points[keep],
+                                  np.full(keep.sum(), sections.cell_area), position[keep], b.m)
+        return b.tree.state.structure_sum + new
+
+    def tree(self, problem, tree):
+        return tree.state.structure_sum
+
+
+class Connector(Objective):
+    """f_connector = max(max_G A_G / a_G − T_c, 0), ∞ when a component has no feasible site
+    (eq. 4). A_G: area of cross-section component G; a_G: area of the convex hull of its feasible
+    connector sites grown by the connector radius. Sites of earlier cuts that the new plane
+    passes within a connector radius of are lost, and their components split by it."""
+    name = "connector"
+
+    def batch(self, problem, b):
+        sections, radius = b.cuts.sections, problem.connector_radius
+        offsets = b.cuts.offsets[b.rows]
+        normal = b.cuts.normal
+        worst = np.full(b.m, b.tree.state.connector_worst_outside(b.target, b.tree))
+        # The new cut's own components: labels are unique across the batch's planes.
+        position = _positions(sections.index, b.rows)
+        mine = position >= 0
+        labels, first, inverse = np.unique(sections.component[mine], return_index=True,
+                                           return_inverse=True)
+        rows = position[mine][first]
+        order = np.argsort(inverse, kind="stable")
+        points, feasible = sections.points[mine][order], sections.feasible[mine][order]
+        ends = np.cumsum(np.bincount(inverse, minlength=len(labels)))
+        for k, (start, end) in enumerate(zip(ends - np.diff(ends, prepend=0), ends)):
+            ratio = component_ratio(points[start:end], feasible[start:end], sections.cell_area,
+                                    radius, normal)
+            worst[rows[k]] = max(worst[rows[k]], ratio)
+        # Earlier components on the part's boundary: thinned and split by the new plane.
+        for record in b.tree.state.records_on(b.tree.parts[b.target]):
+            h = record.points @ normal
+            for row, d in enumerate(offsets):
+                for side in (h < d, h >= d):
+                    if side.any():
+                        keep = record.feasible & side & (np.abs(h - d) >= radius)
+                        worst[row] = max(worst[row], component_ratio(
+                            record.points[side], keep[side], record.cell_area, radius,
+                            record.normal))
+        return np.where(np.isinf(worst), np.inf, np.maximum(worst - CONNECTOR_RATIO_LIMIT, 0.0))
+
+    def tree(self, problem, tree):
+        worst = tree.state.connector_worst_outside(None, tree)
+        return np.inf if np.isinf(worst) else max(worst - CONNECTOR_RATIO_LIMIT, 0.0)
+
+
+def component_ratio(points, feasible, cell_area, radius, normal):
+    """A_G / a_G for one component: (K, 3) samples, which of them are feasible sites, the area
+    each sample stands for, the connector radius. ∞ when no site is feasible."""
+    count = int(feasible.sum())
+    if count == 0:
+        return np.inf
+    area = len(points) * cell_area
+    spacing = np.sqrt(cell_area)
+    # Discs of radius min(r, h/2) around distinct grid sites are disjoint and lie inside the
+    # grown hull: when even that lower bound of a_G is large enough the hull is not needed.
+    lower = count * np.pi * min(radius, 0.5 * spacing) ** 2
+    if area / lower <= CONNECTOR_RATIO_LIMIT:
+        return area / lower
+    return area / grown_hull_area(points[feasible], radius, normal)
+
+
+def grown_hull_area(points, radius, normal):
+    """Area of the convex hull of coplanar points grown outward by ``radius``:
+    hull area + perimeter × r + π r²."""
+    from .candidates import plane_axes
+    flat = points @ plane_axes(normal).T
+    area = perimeter = 0.0
+    if len(flat) >= 3:
+        try:
+            hull = ConvexHull(flat)
+            area, perimeter = hull.volume, hull.area     # in 2-D: volume is area, area perimeter
+        except QhullError:                                # collinear sites
+            perimeter = 2 * float(np.ptp(flat @ _main_direction(flat)))
+    elif len(flat) == 2:
+        perimeter = 2 * float(np.linalg.norm(flat[1] - flat[0]))
+    return area + perimeter * radius + np.pi * radius ** 2
+
+
+def _main_direction(flat):
+    centred = flat - flat.mean(axis=0)
+    return np.linalg.svd(centred, full_matrices=False)[2][0]
+
+
+def _positions(index, rows):
+    """For each sample with offset index ``index``, its row in ``rows``, or -1."""
+    lookup = np.full(int(max(index.max(initial=-1), rows.max(initial=-1))) + 1, -1)
+    lookup[rows] = np.arange(len(rows))
+    return lookup[index] if len(index) else np.empty(0, int)
+
+
+def symmetry_samples(sections, rows):
+    """At most SYMMETRY_SAMPLES_PER_CUT evenly spread section samples for each row."""
+    position = _positions(sections.index, rows)
+    keep = np.nonzero(position >= 0)[0]
+    if not len(keep):
+        return np.empty((0, 3)), np.empty(0, int)
+    pos = position[keep]
+    order = np.argsort(pos, kind="stable")
+    keep, pos = keep[order], pos[order]
+    counts = np.bincount(pos, minlength=len(rows))
+    start = np.cumsum(counts) - counts
+    rank = np.arange(len(pos)) - start[pos]
+    stride = np.maximum(counts // SYMMETRY_SAMPLES_PER_CUT, 1)[pos]
+    chosen = (rank % stride == 0) & (rank // stride < SYMMETRY_SAMPLES_PER_CUT)
+    return sections.points[keep[chosen]], pos[chosen]
+
+
+ALL_OBJECTIVES = (PartCount(), Utilization(), Fragility(), Connector(), Seam(), Symmetry(),
+                  Structure())
+
+
+def score_batch(problem, b_tree, target, cuts, leaves):
+    """Total and per-objective scores of the m candidates of one batch. Returns
+    (total (m,), {name: (m,)}); rejected candidates have total +inf and NaN in the objectives
+    that were skipped for them."""
     m = len(leaves)
     total = np.zeros(m)
-    parts = {}
+    values = {}
     alive = np.ones(m, bool)
-    for objective in objectives:
-        weight = weights.get(objective.name, 0.0)
-        values = np.full(m, np.nan)
-        if weight and alive.any():
-            values[alive] = objective.evaluate(context, leaves.take(alive))
-            rejected = alive & ~np.isfinite(values)
+    for objective in problem.objectives:
+        weight = problem.weights.get(objective.name, 0.0)
+        column = np.full(m, np.nan)
+        rows = np.nonzero(alive)[0]
+        if len(rows):
+            column[rows] = objective.batch(problem, Batch(b_tree, target, cuts, leaves, rows))
+            rejected = alive & ~np.isfinite(column)
             total[rejected] = np.inf
             alive &= ~rejected
-            total[alive] += weight * values[alive]
-        parts[objective.name] = values
-    return total, parts
+            total[alive] += weight * column[alive]
+        values[objective.name] = column
+    return total, values
+
+
+def score_tree(problem, tree):
+    """(total, {name: value}) of one materialised tree."""
+    values = {o.name: float(o.tree(problem, tree)) for o in problem.objectives}
+    total = sum(problem.weights.get(name, 0.0) * v for name, v in values.items())
+    return float(total), values

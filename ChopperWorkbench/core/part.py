@@ -17,16 +17,20 @@ class Part:
     permutation: int         # printer-axis assignment reaching theta (obb.AXIS_PERMUTATIONS)
     extents: np.ndarray      # (3,) the box's extents along frame, mm
     obb_frame: np.ndarray    # (3, 3) rows: axes of the part's minimum OBB (candidate normals)
+    cell: tuple = ()         # ((normal, offset, side), ...) the BSP cell: side·(n·x − d) ≥ 0
+    face_penalty: np.ndarray = None   # (F,) seam penalty of each face
+    last_seam: float = 0.0   # ε of the cut that made this part (ε̂ of eq. 8)
 
     @property
     def fits(self):
         return self.theta == 1
 
     @classmethod
-    def from_mesh(cls, mesh, printer, known_frames=()):
+    def from_mesh(cls, mesh, problem, known_frames=(), cell=(), last_seam=0.0):
         """Measure a mesh: its minimum OBB, and any frames already known to bound it well (the
         parent's box, the frame the search scored the cut with), keeping whichever gives the
         smallest Θ, ties broken by box volume (paper §3.2.1)."""
+        printer = problem.printer
         volume = float(mesh.volume)
         points = mesh.vertices
         best = None
@@ -38,7 +42,8 @@ class Part:
             if best is None or key < best[0]:
                 best = (key, np.asarray(frame, float), int(perm), extents)
         (t, _), frame, perm, extents = best
-        return cls(mesh, volume, t, frame, perm, extents, obb_frame)
+        return cls(mesh, volume, t, frame, perm, extents, obb_frame, tuple(cell),
+                   problem.face_penalty(mesh, cell), last_seam)
 
 
 def prepare_mesh(vertices, faces):

@@ -1,7 +1,8 @@
 """Beam search over BSP trees of planar cuts (paper §3.1, Algorithm 1)."""
 
+import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -9,7 +10,8 @@ from . import objectives
 from .candidates import evaluate_normal
 from .normals import uniform_normals
 from .part import Part, cut_mesh
-from .plan import Cut, Plan
+from .plan import BELOW, ABOVE, Cut, Plan
+from .problem import Problem, SearchSettings  # noqa: F401  (SearchSettings is public here)
 
 
 class SearchError(RuntimeError):
@@ -21,21 +23,43 @@ class Cancelled(RuntimeError):
 
 
 @dataclass
-class SearchSettings:
-    printer: tuple                          # (x, y, z) mm the parts must fit
-    beam_width: int = 4
-    plane_spacing: float = 5.0              # mm between candidate offsets
-    weights: dict = field(default_factory=lambda: dict(objectives.DEFAULT_WEIGHTS))
-    diversity: float = 0.1                  # × printer diagonal: closer trees are pruned
-    normal_subdivisions: int = 3            # 129 uniform normals
+class Record:
+    """Connector sites of one connected component of one cross-section, as later cuts left it."""
+    normal: np.ndarray      # (3,) of the cut it lies on
+    points: np.ndarray      # (K, 3) grid samples of the component
+    feasible: np.ndarray    # (K,) still a valid connector site
+    cell_area: float        # mm² per sample
+    ratio: float            # A_G / a_G
 
-    def validate(self):
-        if len(self.printer) != 3 or min(self.printer) <= 0:
-            raise ValueError("printer size must be three positive lengths in mm")
-        if self.beam_width < 1:
-            raise ValueError("beam width must be at least 1")
-        if not self.plane_spacing > 0:
-            raise ValueError("plane spacing must be a positive length in mm")
+    def centre(self):
+        return self.points.mean(axis=0)
+
+
+@dataclass
+class TreeState:
+    """What the objectives carry from a tree to its children (paper: most objectives are updated
+    incrementally from the parent BSP)."""
+    seam_sum: float = 0.0                                   # Σ_C ε(C)
+    structure_sum: float = 0.0                              # Σ_C of eq. 5
+    symmetry_points: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
+    records: tuple = ()                                     # (Record, ...)
+
+    def records_on(self, part):
+        """The records lying on the boundary of ``part`` (inside its cell, on one of its planes)."""
+        return [r for r in self.records if _in_cell(r.centre(), part.cell)]
+
+    def connector_worst_outside(self, target, tree):
+        """The worst A/a among records not on part ``target`` (all records when target is None)."""
+        skip = set()
+        if target is not None:
+            skip = {id(r) for r in self.records_on(tree.parts[target])}
+        ratios = [r.ratio for r in self.records if id(r) not in skip]
+        return max(ratios, default=0.0)
+
+
+def _in_cell(point, cell, tolerance=1e-6):
+    return all(side * (point @ np.asarray(n) - d) >= -tolerance * (1 + abs(d))
+               for n, d, side in cell)
 
 
 @dataclass
@@ -44,6 +68,7 @@ class Tree:
     parts: dict
     leaves: list
     cuts: list
+    state: TreeState = field(default_factory=TreeState)
     score: float = 0.0
     scores: dict = field(default_factory=dict)
 
@@ -69,78 +94,86 @@ def search(mesh, settings, progress=None, should_stop=None):
 
     mesh: closed outward trimesh in mm (see part.prepare_mesh). progress(Progress) is called after
     each beam step; should_stop() returning True raises Cancelled. Returns a Plan."""
-    settings.validate()
-    printer = np.asarray(settings.printer, float)
     started = time.perf_counter()
-    root = Part.from_mesh(mesh, printer)
-    context = objectives.Context(printer=printer, theta0=root.theta)
+    problem = Problem(mesh, settings)
+    root = Part.from_mesh(mesh, problem)
     first = Tree({0: root}, [0], [])
-    _rescore(first, context, settings)
+    first.score, first.scores = objectives.score_tree(problem, first)
     beam = [first]
     evaluated = 0
     max_steps = 4 * root.theta + 50  # each step adds a part; far past any sensible count
     step = 0
-    while not all(tree.done for tree in beam):
-        step += 1
-        if step > max_steps:
-            raise SearchError(f"no plan after {max_steps} cuts; try a larger printer volume")
-        children = []
-        for tree in beam:
-            if tree.done:
-                continue
-            if should_stop and should_stop():
-                raise Cancelled("search cancelled")
-            grown, count = _extend(tree, context, settings)
-            children += grown
-            evaluated += count
-        finished = [tree for tree in beam if tree.done]
-        children.sort(key=lambda t: t.score)
-        beam = finished + children[:max(settings.beam_width - len(finished), 0)]
-        if not beam:
-            raise SearchError("every candidate cut was rejected; try a finer plane spacing")
-        if progress:
-            progress(Progress(step, [(t.score, len(t.leaves),
-                                      sum(t.parts[i].fits for i in t.leaves)) for t in beam],
-                              evaluated, time.perf_counter() - started))
+    with _Evaluator(problem) as evaluator:
+        while not all(tree.done for tree in beam):
+            step += 1
+            if step > max_steps:
+                raise SearchError(f"no plan after {max_steps} cuts; try a larger printer volume")
+            children = []
+            for tree in beam:
+                if tree.done:
+                    continue
+                if should_stop and should_stop():
+                    raise Cancelled("search cancelled")
+                grown, count = _extend(tree, problem, evaluator)
+                children += grown
+                evaluated += count
+            finished = [tree for tree in beam if tree.done]
+            children.sort(key=lambda t: t.score)
+            beam = finished + children[:max(settings.beam_width - len(finished), 0)]
+            if not beam:
+                raise SearchError(_rejection_advice(problem))
+            if progress:
+                progress(Progress(step, [(t.score, len(t.leaves),
+                                          sum(t.parts[i].fits for i in t.leaves)) for t in beam],
+                                  evaluated, time.perf_counter() - started))
     best = min(beam, key=lambda t: t.score)
     return Plan(cuts=list(best.cuts), leaves=list(best.leaves),
                 objective={"total": best.score, **best.scores},
                 print_frames={i: best.parts[i].frame for i in best.leaves})
 
 
-def _rescore(tree, context, settings):
-    leaves = objectives.Leaves(np.array([[tree.parts[i].theta for i in tree.leaves]]),
-                               np.array([[tree.parts[i].volume for i in tree.leaves]]))
-    total, parts = objectives.score(context, leaves, settings.weights)
-    tree.score = float(total[0])
-    tree.scores = {k: float(v[0]) for k, v in parts.items()}
+def _rejection_advice(problem):
+    names = {o.name for o in problem.objectives}
+    hints = ["a finer --plane-spacing"]
+    if "connector" in names:
+        hints.append("a smaller connector")
+    if "fragility" in names:
+        hints.append("a smaller fragility threshold")
+    return "every candidate cut was rejected; try " + ", or ".join(hints)
 
 
-def _extend(tree, context, settings):
+def _candidates(tree, target, batch):
+    """The leaves of the m trees a batch makes: the other leaves, then below and above."""
+    others = [tree.parts[i] for i in tree.leaves if i != target]
+    m = len(batch)
+    theta = np.array([p.theta for p in others], float)
+    volume = np.array([p.volume for p in others], float)
+    return objectives.Leaves(
+        np.hstack([np.broadcast_to(theta, (m, len(others))), batch.theta.T]),
+        np.hstack([np.broadcast_to(volume, (m, len(others))), batch.volume.T]))
+
+
+def score_normal(problem, tree, target, normal):
+    """Evaluate and score all cuts of the tree's target part along one normal.
+    Returns (batch or None, total (m,))."""
+    part = tree.parts[target]
+    batch = evaluate_normal(part, normal, problem)
+    if batch is None:
+        return None, np.empty(0)
+    total, _ = objectives.score_batch(problem, tree, target, batch, _candidates(tree, target, batch))
+    # A plane that leaves (almost) nothing on one side is no cut at all.
+    total[batch.volume.min(axis=0) <= 1e-6 * part.volume] = np.inf
+    return batch, total
+
+
+def _extend(tree, problem, evaluator):
     """The best, mutually different trees made by cutting the tree's largest part once.
     Returns ([Tree], number of candidates evaluated)."""
     target = tree.largest_leaf()
     part = tree.parts[target]
-    others = [tree.parts[i] for i in tree.leaves if i != target]
-    other_theta = np.array([p.theta for p in others], float)
-    other_volume = np.array([p.volume for p in others], float)
-
-    normals = np.vstack([uniform_normals(settings.normal_subdivisions), part.obb_frame])
-    batches, totals = [], []
-    for normal in normals:
-        batch = evaluate_normal(part, normal, settings.plane_spacing, context.printer)
-        if batch is None:
-            continue
-        m = len(batch.offsets)
-        leaves = objectives.Leaves(
-            np.hstack([np.broadcast_to(other_theta, (m, len(others))), batch.theta.T]),
-            np.hstack([np.broadcast_to(other_volume, (m, len(others))), batch.volume.T]))
-        total, _ = objectives.score(context, leaves, settings.weights)
-        # A plane that leaves (almost) nothing on one side is no cut at all.
-        total[batch.volume.min(axis=0) <= 1e-6 * part.volume] = np.inf
-        batches.append(batch)
-        totals.append(total)
-    if not batches:
+    normals = np.vstack([uniform_normals(problem.settings.normal_subdivisions), part.obb_frame])
+    totals = evaluator.totals(tree, target, normals)
+    if not any(len(t) for t in totals):
         return [], 0
     which = np.concatenate([np.full(len(t), k) for k, t in enumerate(totals)])
     offset_index = np.concatenate([np.arange(len(t)) for t in totals])
@@ -148,18 +181,19 @@ def _extend(tree, context, settings):
     order = np.argsort(total, kind="stable")
 
     samples = _samples(part.mesh.vertices)
-    threshold = settings.diversity * float(np.linalg.norm(context.printer))
-    kept_values = []
-    grown = []
+    threshold = problem.settings.diversity * float(np.linalg.norm(problem.printer))
+    kept_values, grown, batches = [], [], {}
     for k in order:
-        if not np.isfinite(total[k]) or len(grown) >= settings.beam_width:
+        if not np.isfinite(total[k]) or len(grown) >= problem.settings.beam_width:
             break
+        if which[k] not in batches:  # the workers keep only scores: measure this normal again
+            batches[which[k]] = evaluate_normal(part, normals[which[k]], problem)
         batch = batches[which[k]]
         j = offset_index[k]
         values = samples @ batch.normal - batch.offsets[j]
         if any(_rms_apart(values, v) < threshold for v in kept_values):
             continue
-        child = _cut(tree, target, batch, j, context, settings)
+        child = _cut(tree, target, batch, j, problem)
         if child is None:
             continue
         kept_values.append(values)
@@ -167,22 +201,111 @@ def _extend(tree, context, settings):
     return grown, len(total)
 
 
-def _cut(tree, target, batch, j, context, settings):
+def _cut(tree, target, batch, j, problem):
     """The tree with part ``target`` split by candidate j of the batch, measured exactly."""
     part = tree.parts[target]
-    halves = cut_mesh(part.mesh, batch.normal, batch.offsets[j])
+    normal, offset = batch.normal, float(batch.offsets[j])
+    halves = cut_mesh(part.mesh, normal, offset)
     if any(h is None for h in halves):
         return None
+    epsilon = batch.seam[j] / problem.d0
     below_id, above_id = max(tree.parts) + 1, max(tree.parts) + 2
     parts = dict(tree.parts)
-    for side, (half, number) in enumerate(zip(halves, (below_id, above_id))):
+    for side, (half, number, sign) in enumerate(zip(halves, (below_id, above_id), (BELOW, ABOVE))):
         scored_frame = batch.frames[batch.frame[side, j]]
-        parts[number] = Part.from_mesh(half, context.printer, (part.frame, scored_frame))
+        cell = part.cell + ((tuple(normal), offset, sign),)
+        parts[number] = Part.from_mesh(half, problem, (part.frame, scored_frame), cell, epsilon)
     leaves = [i for i in tree.leaves if i != target] + [below_id, above_id]
-    cut = Cut(target, tuple(batch.normal), float(batch.offsets[j]), below_id, above_id)
-    child = Tree(parts, leaves, tree.cuts + [cut])
-    _rescore(child, context, settings)
+    cut = Cut(target, tuple(normal), offset, below_id, above_id)
+    child = Tree(parts, leaves, tree.cuts + [cut], _next_state(tree, target, batch, j, problem))
+    child.score, child.scores = objectives.score_tree(problem, child)
     return child
+
+
+def _next_state(tree, target, batch, j, problem):
+    """The state after candidate j: the objectives' running sums and the connector records."""
+    state = tree.state
+    new = replace(state, seam_sum=state.seam_sum + batch.seam[j] / problem.d0)
+    sections = batch.sections
+    if sections is None:
+        return new
+    rows = np.array([j])
+    names = {o.name for o in problem.objectives}
+    if "symmetry" in names:
+        points, _ = objectives.symmetry_samples(sections, rows)
+        new.symmetry_points = np.vstack([state.symmetry_points, points])
+    if "structure" in names:
+        b = objectives.Batch(tree, target, batch, _candidates(tree, target, batch), rows)
+        new.structure_sum = float(objectives.Structure().batch(problem, b)[0])
+    if "connector" in names:
+        new.records = _next_records(tree, target, batch, j, problem)
+    return new
+
+
+def _next_records(tree, target, batch, j, problem):
+    """Connector records after the cut: those on the cut part lose the sites the plane passes
+    near and split in two by it; the new cross-section adds one record per component."""
+    normal, offset, radius = batch.normal, batch.offsets[j], problem.connector_radius
+    on_part = {id(r) for r in tree.state.records_on(tree.parts[target])}
+    records = [r for r in tree.state.records if id(r) not in on_part]
+    for record in tree.state.records:
+        if id(record) not in on_part:
+            continue
+        h = record.points @ normal
+        for side in (h < offset, h >= offset):
+            if side.any():
+                feasible = (record.feasible & (np.abs(h - offset) >= radius))[side]
+                records.append(_record(record.normal, record.points[side], feasible,
+                                       record.cell_area, radius))
+    sections = batch.sections
+    mine = sections.index == j
+    for label in np.unique(sections.component[mine]):
+        g = mine & (sections.component == label)
+        records.append(_record(normal, sections.points[g], sections.feasible[g],
+                               sections.cell_area, radius))
+    return tuple(records)
+
+
+def _record(normal, points, feasible, cell_area, radius):
+    ratio = objectives.component_ratio(points, feasible, cell_area, radius, normal)
+    return Record(np.asarray(normal, float), points, feasible, cell_area, ratio)
+
+
+class _Evaluator:
+    """Scores the normals of one extension, in worker processes when there are several cores.
+    Workers are forked per extension, so they see the tree and problem without pickling them."""
+
+    def __init__(self, problem):
+        self.problem = problem
+        workers = problem.settings.workers or os.cpu_count() or 1
+        self.workers = max(1, int(workers))
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def totals(self, tree, target, normals):
+        if self.workers == 1:
+            return [score_normal(self.problem, tree, target, n)[1] for n in normals]
+        import multiprocessing
+        global _JOB
+        _JOB = (self.problem, tree, target, normals)
+        context = multiprocessing.get_context("fork")
+        chunks = np.array_split(np.arange(len(normals)), self.workers * 4)
+        with context.Pool(self.workers) as pool:
+            parts = pool.map(_score_chunk, [c for c in chunks if len(c)])
+        _JOB = None
+        return [t for chunk in parts for t in chunk]
+
+
+_JOB = None
+
+
+def _score_chunk(indices):
+    problem, tree, target, normals = _JOB
+    return [score_normal(problem, tree, target, normals[i])[1] for i in indices]
 
 
 def _samples(vertices, count=256):
