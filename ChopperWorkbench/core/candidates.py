@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage
+from scipy.spatial import cKDTree
 
 from . import obb
 
@@ -29,6 +30,7 @@ class Sections:
     feasible: np.ndarray    # (K,) a connector fits here, with material on both sides
     cell_area: float        # mm² each sample stands for
     spacing: float          # mm between samples
+    missed: np.ndarray      # (m,) a component of this plane's section too thin for any sample
 
 
 @dataclass
@@ -60,10 +62,12 @@ def offsets_along(heights, spacing):
 
 
 def _crossings(lo, hi, offsets):
-    """Pairs (element, offset index) with lo[element] < offsets[j] < hi[element]; offsets sorted.
-    Their number is the total size of the cross-sections, not elements × offsets."""
+    """Pairs (element, offset index) with lo[element] < offsets[j] <= hi[element]; offsets
+    sorted. A point exactly on a plane counts as above it, everywhere in this module, so a plane
+    through a row of vertices still meets the triangles just below it. The number of pairs is the
+    total size of the cross-sections, not elements × offsets."""
     first = np.searchsorted(offsets, lo, side="right")
-    last = np.searchsorted(offsets, hi, side="left")
+    last = np.searchsorted(offsets, hi, side="right")
     count = np.maximum(last - first, 0)
     element = np.repeat(np.arange(len(lo)), count)
     run_start = np.repeat(np.cumsum(count) - count, count)
@@ -75,9 +79,20 @@ def _det(a, b, c):
     return np.einsum("ij,ij->i", a, np.cross(b, c))
 
 
-def _volumes_and_seams(vertices, faces, face_penalty, normal, heights, offsets):
-    """Volume under each plane n·x = offsets[j], (m,), and the penalty-weighted length of the
-    plane's intersection with the surface, (m,)."""
+@dataclass
+class Seams:
+    """The segments where the planes meet the surface: one per straddling triangle and plane."""
+    index: np.ndarray       # (k,) offset index
+    start: np.ndarray       # (k, 3) mm, on the edge leaving the triangle's odd corner
+    end: np.ndarray         # (k, 3) mm, on the edge returning to it
+    start_edge: np.ndarray  # (k,) unique-edge index of the edge ``start`` lies on
+    end_edge: np.ndarray    # (k,)
+
+
+def _volumes_and_seams(mesh, face_penalty, normal, heights, offsets):
+    """Volume under each plane n·x = offsets[j], (m,), the penalty-weighted length of the
+    plane's intersection with the surface, (m,), and its segments (Seams)."""
+    vertices, faces = mesh.vertices, mesh.faces
     a, b, c = (vertices[faces[:, i]] for i in range(3))
     face_h = heights[faces]                                    # (F, 3)
     top, bottom = face_h.max(axis=1), face_h.min(axis=1)
@@ -87,9 +102,11 @@ def _volumes_and_seams(vertices, faces, face_penalty, normal, heights, offsets):
     order = np.argsort(top)
     cum_det = np.concatenate([[0.0], np.cumsum(det0[order])])
     cum_area = np.concatenate([[0.0], np.cumsum(n_dot_area[order])])
-    whole = np.searchsorted(top[order], offsets, side="right")   # triangles with top <= d
+    whole = np.searchsorted(top[order], offsets, side="left")    # triangles with top < d
     six_volume = cum_det[whole] - offsets * cum_area[whole]
     seam = np.zeros(len(offsets))
+    segments = Seams(np.empty(0, int), np.empty((0, 3)), np.empty((0, 3)), np.empty(0, int),
+                     np.empty(0, int))
 
     face, j = _crossings(bottom, top, offsets)
     if len(face):
@@ -111,7 +128,10 @@ def _volumes_and_seams(vertices, faces, face_penalty, normal, heights, offsets):
         six_volume += np.bincount(j, clipped, minlength=len(offsets))
         length = np.linalg.norm(p_ab - p_ac, axis=1)
         seam = np.bincount(j, length * face_penalty[face], minlength=len(offsets))
-    return six_volume / 6.0, seam
+        edges = mesh.faces_unique_edges[face]     # edge i of a face joins its corners i, i+1
+        segments = Seams(j, p_ab + o, p_ac + o, np.take_along_axis(edges, odd[:, None], 1)[:, 0],
+                         np.take_along_axis(edges, ((odd + 2) % 3)[:, None], 1)[:, 0])
+    return six_volume / 6.0, seam, segments
 
 
 def _half_extents(vertices, edges, heights, offsets, frames):
@@ -166,63 +186,113 @@ def part_depth(part, field, points):
     return depth
 
 
-def _sections(part, normal, offsets, settings):
+def _sections(part, normal, offsets, segments, settings):
     """Grid samples inside each cross-section, labelled by connected component, with the
     connector sites that fit: a sphere of the connector's radius (plus the minimum wall) must be
-    inside the material on the plane and at the connector's half-length on either side."""
+    inside the material on the plane and at the connector's half-length on either side.
+
+    The grid is fine enough (spacing ≤ √2 × (radius + wall)) that every component able to hold a
+    connector holds a sample; a boundary loop with no sample near it is a component too thin for
+    one, and marks its plane ``missed``."""
     field, radius, length = settings.field, settings.connector_radius, settings.connector_length
+    needed = radius + settings.min_wall
     axes = plane_axes(normal)
+    m = len(offsets)
     flat = part.mesh.vertices @ axes.T
     low, high = flat.min(axis=0), flat.max(axis=0)
-    spacing = max(float(np.max(high - low)) / settings.grid_size, 0.5 * field.pitch, 1e-3)
+    spacing = max(min(float(np.max(high - low)) / settings.grid_size, np.sqrt(2) * needed),
+                  0.5 * field.pitch, 1e-3)
     nu, nv = (np.floor((high - low) / spacing).astype(int) + 1)
     u = low[0] + spacing * (np.arange(nu) + 0.5 * ((high[0] - low[0]) / spacing - nu + 1))
     v = low[1] + spacing * (np.arange(nv) + 0.5 * ((high[1] - low[1]) / spacing - nv + 1))
-    uu, vv = np.meshgrid(u, v, indexing="ij")
-    in_plane = uu[..., None] * axes[0] + vv[..., None] * axes[1]          # (nu, nv, 3)
-    grid = offsets[:, None, None, None] * normal + in_plane[None]          # (m, nu, nv, 3)
-    depth = part_depth(part, field, grid.reshape(-1, 3)).reshape(grid.shape[:3])
-    inside = depth > 0
+    # Only grid points within each section's own box are looked up in the distance field.
+    ends = np.vstack([segments.start, segments.end]) @ axes.T
+    which = np.concatenate([segments.index, segments.index])
+    box_lo = np.full((m, 2), np.inf)
+    box_hi = np.full((m, 2), -np.inf)
+    np.minimum.at(box_lo, which, ends)
+    np.maximum.at(box_hi, which, ends)
+    in_u = (u[None, :] >= box_lo[:, :1]) & (u[None, :] <= box_hi[:, :1])      # (m, nu)
+    in_v = (v[None, :] >= box_lo[:, 1:]) & (v[None, :] <= box_hi[:, 1:])      # (m, nv)
+    candidate = in_u[:, :, None] & in_v[:, None, :]                           # (m, nu, nv)
+    j, iu, iv = np.nonzero(candidate)
+    points = offsets[j, None] * normal + u[iu, None] * axes[0] + v[iv, None] * axes[1]
+    depth = part_depth(part, field, points)
+    inside_grid = np.zeros(candidate.shape, bool)
+    inside_grid[j, iu, iv] = depth > 0
     # Components within each plane only: no connectivity along the offset axis.
     structure = np.zeros((3, 3, 3), bool)
     structure[1] = ndimage.generate_binary_structure(2, 2)
-    labels, _ = ndimage.label(inside, structure=structure)
-    j, iu, iv = np.nonzero(inside)
-    points = grid[j, iu, iv]
-    needed = radius + settings.min_wall
-    fits = depth[j, iu, iv] >= needed
+    labels, _ = ndimage.label(inside_grid, structure=structure)
+    inside = depth > 0
+    j, iu, iv, points, depth = j[inside], iu[inside], iv[inside], points[inside], depth[inside]
+    fits = depth >= needed
     for t in (-0.5 * length, 0.5 * length):
         if fits.any():
-            shifted = points[fits] + t * normal
-            fits[fits] = part_depth(part, field, shifted) >= needed
-    return Sections(points, j, labels[j, iu, iv], fits, spacing ** 2, spacing)
+            fits[fits] = part_depth(part, field, points[fits] + t * normal) >= needed
+    missed = _unsampled_loops(segments, points, j, spacing, m)
+    return Sections(points, j, labels[j, iu, iv], fits, spacing ** 2, spacing, missed)
+
+
+def _unsampled_loops(segments, samples, sample_index, spacing, m):
+    """(m,) True where some boundary loop of the plane's cross-section has no grid sample within
+    √2 × spacing: a component too thin or small to hold a sample."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    missed = np.zeros(m, bool)
+    if not len(segments.index):
+        return missed
+    # Loops: crossing edges (per plane) are nodes, each straddling triangle links its two.
+    keys = np.concatenate([segments.start_edge, segments.end_edge]) * m \
+        + np.concatenate([segments.index, segments.index])
+    nodes, node_of = np.unique(keys, return_inverse=True)
+    k = len(segments.index)
+    graph = coo_matrix((np.ones(k), (node_of[:k], node_of[k:])), shape=(len(nodes), len(nodes)))
+    _, loop_of_node = connected_components(graph, directed=False)
+    loop = loop_of_node[node_of[:k]]
+    if not len(samples):
+        missed[segments.index] = True
+        return missed
+    # Planes are kept apart in a fourth coordinate so a sample only answers for its own plane.
+    far = 10.0 * (np.ptp(samples, axis=0).max() + spacing)
+    tree = cKDTree(np.column_stack([samples, sample_index * far]))
+    query = np.column_stack([segments.start, segments.index * far])
+    distance, _ = tree.query(query, distance_upper_bound=np.sqrt(2) * spacing * 1.001)
+    sampled = np.bincount(loop, np.isfinite(distance), minlength=loop.max() + 1) > 0
+    plane_of_loop = np.zeros(loop.max() + 1, int)
+    plane_of_loop[loop] = segments.index
+    missed[plane_of_loop[~sampled]] = True
+    return missed
 
 
 def _fragile(part, normal, offsets, settings):
-    """(m,) True where the cut leaves a thin fin or bridge (paper eq. 6). For each vertex whose
-    surface faces along ±n (|n_p·n| > T_n) or that is a local extreme along n, the material
-    behind it reaches the plane within τ without meeting the surface again: the sliver between
-    that surface and the plane is thinner than τ."""
+    """(m,) True where the cut leaves a thin fin or bridge (paper eq. 6). For each surface point
+    facing along ±n (|n_p·n| > T_n) and each vertex that is a local extreme along n, the
+    material behind it reaches the plane within τ without meeting the surface again: the sliver
+    between that surface and the plane is thinner than τ. Surface points are sampled densely,
+    not only at vertices: a large flat face has few vertices but can be sliced anywhere."""
     mesh = part.mesh
-    heights = mesh.vertices @ normal
-    along = mesh.vertex_normals @ normal
+    points, point_normals = part.surface_samples()
+    heights = points @ normal
+    along = point_normals @ normal
+    vertex_h = mesh.vertices @ normal
+    edge_h = vertex_h[mesh.edges]
+    higher = np.zeros(len(vertex_h), bool)
+    lower = np.zeros(len(vertex_h), bool)
+    np.logical_or.at(higher, mesh.edges[:, 0], edge_h[:, 1] > edge_h[:, 0])
+    np.logical_or.at(lower, mesh.edges[:, 0], edge_h[:, 1] < edge_h[:, 0])
     fragile = np.zeros(len(offsets), bool)
-    neighbour_h = heights[mesh.edges]
-    higher = np.zeros(len(heights), bool)
-    lower = np.zeros(len(heights), bool)
-    np.logical_or.at(higher, mesh.edges[:, 0], neighbour_h[:, 1] > neighbour_h[:, 0])
-    np.logical_or.at(lower, mesh.edges[:, 0], neighbour_h[:, 1] < neighbour_h[:, 0])
-    for sign, faces_along, extreme in ((1, along > settings.fragility_normal, ~higher),
-                                       (-1, along < -settings.fragility_normal, ~lower)):
+    for sign, facing, extreme in ((1, along > settings.fragility_normal, ~higher),
+                                  (-1, along < -settings.fragility_normal, ~lower)):
         # sign +1: the surface faces +n, the material (and the plane that thins it) lies below.
-        chosen = np.nonzero(faces_along | extreme)[0]
-        if not len(chosen):
+        origins = np.vstack([points[facing], mesh.vertices[extreme]])
+        if not len(origins):
             continue
-        if len(chosen) > settings.fragility_rays:
-            chosen = chosen[np.linspace(0, len(chosen) - 1, settings.fragility_rays).astype(int)]
-        reach = settings.ray_distance(mesh, mesh.vertices[chosen], -sign * normal)
+        if len(origins) > settings.fragility_rays:
+            origins = origins[np.linspace(0, len(origins) - 1, settings.fragility_rays).astype(int)]
+        reach = settings.ray_distance(mesh, origins, -sign * normal)
         depth = np.minimum(reach, settings.fragility_tau)
-        h = heights[chosen]
+        h = origins @ normal
         # Fragile offsets: d in (h - depth, h) for sign +1, (h, h + depth) for sign -1.
         lo, hi = (h - depth, h) if sign > 0 else (h, h + depth)
         first = np.searchsorted(offsets, lo, side="right")
@@ -245,7 +315,7 @@ def evaluate_normal(part, normal, settings):
     offsets = offsets_along(heights, settings.plane_spacing)
     if len(offsets) == 0:
         return None
-    below, seam = _volumes_and_seams(vertices, faces, part.face_penalty, normal, heights, offsets)
+    below, seam, segments = _volumes_and_seams(mesh, part.face_penalty, normal, heights, offsets)
     volume = np.stack([below, part.volume - below])
     # Two frames: the parent's box (a child often keeps it) and one aligned with the cut.
     frames = np.stack([part.frame, obb.frame_with_axis(normal, _hull_points(mesh))])
@@ -255,7 +325,7 @@ def evaluate_normal(part, normal, settings):
     theta = np.take_along_axis(thetas, best_frame[..., None], -1)[..., 0]
     batch = CandidateBatch(normal, offsets, volume, theta, best_frame, frames, seam)
     if settings.needs_sections:
-        batch.sections = _sections(part, normal, offsets, settings)
+        batch.sections = _sections(part, normal, offsets, segments, settings)
     if settings.needs_fragility:
         batch.fragile = _fragile(part, normal, offsets, settings)
     return batch

@@ -177,6 +177,7 @@ class Connector(Objective):
                         worst[row] = max(worst[row], component_ratio(
                             record.points[side], keep[side], record.cell_area, radius,
                             record.normal))
+        worst[sections.missed[b.rows]] = np.inf    # a component too thin to sample
         return np.where(np.isinf(worst), np.inf, np.maximum(worst - CONNECTOR_RATIO_LIMIT, 0.0))
 
     def tree(self, problem, tree):

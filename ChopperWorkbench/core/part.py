@@ -25,6 +25,15 @@ class Part:
     def fits(self):
         return self.theta == 1
 
+    def surface_samples(self, count=4000):
+        """(points (n, 3), normals (n, 3)): a fixed, even-ish sampling of the surface, made once."""
+        cached = getattr(self, "_samples", None)
+        if cached is None:
+            points, face = trimesh.sample.sample_surface(self.mesh, count,
+                                                         seed=np.random.default_rng(0))
+            cached = self._samples = (points, self.mesh.face_normals[face])
+        return cached
+
     @classmethod
     def from_mesh(cls, mesh, problem, known_frames=(), cell=(), last_seam=0.0):
         """Measure a mesh: its minimum OBB, and any frames already known to bound it well (the

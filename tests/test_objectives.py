@@ -1,0 +1,187 @@
+"""Each objective doing its job: on a model built for it, switching the objective on changes the
+choice the way the paper says; plus the formulas against hand-computed values."""
+
+import numpy as np
+import pytest
+import trimesh
+from shapely.geometry import Polygon
+
+from ChopperWorkbench.core import objectives
+from ChopperWorkbench.core.part import prepare_mesh
+from ChopperWorkbench.core.search import SearchSettings, search
+
+PRINTER = (200.0, 200.0, 200.0)
+OFF = {name: 0.0 for name in objectives.DEFAULT_WEIGHTS}
+
+
+def closed(*meshes):
+    mesh = trimesh.util.concatenate(meshes) if len(meshes) > 1 else meshes[0]
+    return prepare_mesh(mesh.vertices, mesh.faces)
+
+
+def box(extents, centre=(0, 0, 0)):
+    return trimesh.creation.box(extents, trimesh.transformations.translation_matrix(centre))
+
+
+def union(*meshes):
+    """A watertight union of overlapping primitives (manifold booleans)."""
+    return closed(trimesh.boolean.union(meshes, engine="manifold"))
+
+
+def only_cut(mesh, **weights):
+    plan = search(mesh, SearchSettings(printer=PRINTER, beam_width=1, plane_spacing=5,
+                                       weights={**OFF, "part": 1.0, **weights}))
+    assert len(plan.cuts) == 1, plan.cuts
+    return plan.cuts[0], plan
+
+
+def test_symmetry_pulls_the_cut_onto_the_mirror_plane():
+    """An L-profile bar, symmetric only about x = 0. Without utilization or seam every fitting
+    cut scores the same; with symmetry the cut is the one through the mirror plane."""
+    profile = Polygon([(0, 0), (40, 0), (40, 10), (10, 10), (10, 25), (0, 25)])
+    bar = trimesh.creation.extrude_polygon(profile, 300)
+    bar.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, (0, 1, 0)))
+    bar.apply_translation(-bar.bounds.mean(axis=0))
+    mesh = closed(bar)
+    plain, _ = only_cut(mesh)
+    mirrored, plan = only_cut(mesh, symmetry=0.25)
+    assert abs(mirrored.normal[0]) > 0.999 and abs(mirrored.offset) < 1e-6
+    assert not (abs(plain.normal[0]) > 0.999 and abs(plain.offset) < 1e-6)
+    assert plan.objective["symmetry"] < 1e-3   # the detected plane is a sampled estimate
+
+
+def test_fragility_keeps_the_cut_out_of_a_thin_flange():
+    """A 300 mm bar with a 10 mm flange in its middle: utilization alone cuts through the
+    flange, leaving two 5 mm plates; with fragility the cut moves off the flange."""
+    mesh = union(box((300, 60, 60)), box((10, 140, 140)))
+    plain, _ = only_cut(mesh, util=0.05)
+    assert abs(plain.normal[0]) > 0.99 and abs(plain.offset) < 5
+    safe, plan = only_cut(mesh, util=0.05, fragility=1.0)
+    assert plan.objective["fragility"] == 0.0
+    # no cut (nearly) parallel to the flange runs inside it: that is what leaves a thin plate;
+    # one across it leaves each side the flange's full 10 mm
+    if abs(safe.normal[0]) > 0.95:
+        assert abs(safe.offset) >= 5
+
+
+def test_connector_feasibility_rejects_a_neck_too_thin_for_a_connector():
+    """Two blocks joined by an 8 mm rod: the balanced cut goes through the rod, where no
+    connector (radius 5 mm + 1.2 mm wall) fits; with the connector objective it cannot."""
+    mesh = union(box((120, 80, 80), (-90, 0, 0)), box((120, 80, 80), (90, 0, 0)),
+                 box((70, 8, 8)))
+    plain, _ = only_cut(mesh, util=0.05)
+    rod = box((60, 8, 8)).vertices
+    assert np.ptp(np.sign(rod @ np.asarray(plain.normal) - plain.offset)) > 0   # cuts the rod
+    joined, plan = only_cut(mesh, util=0.05, connector=1.0)
+    assert np.isfinite(plan.objective["connector"])
+    side = rod @ np.asarray(joined.normal) - joined.offset
+    assert (side > 0).all() or (side < 0).all()
+
+
+def test_avoided_faces_push_the_seam_elsewhere():
+    """A bar whose middle 60 mm are marked 'avoid': the seam leaves them, though utilization
+    would cut in the middle."""
+    mesh = closed(box((300, 60, 60)).subdivide_to_size(8))
+    plain, _ = only_cut(mesh, util=0.05, seam=0.1)
+    assert abs(plain.offset) < 10
+    centres = mesh.triangles_center
+    from ChopperWorkbench.core.problem import AVOID_PENALTY
+    marks = np.where(np.abs(centres[:, 0]) < 30, AVOID_PENALTY, np.nan)
+    plan = search(mesh, SearchSettings(printer=PRINTER, beam_width=1, plane_spacing=5,
+                                       weights={**OFF, "part": 1.0, "util": 0.05, "seam": 0.1},
+                                       face_penalty=marks))
+    (moved,) = plan.cuts
+    assert abs(moved.normal[0]) > 0.9
+    assert abs(moved.offset) >= 30
+
+
+def test_structure_moves_the_cut_away_from_the_most_stressed_section():
+    """A cantilever: a post with an arm; under its own weight the arm's root is the most
+    stressed section. With gravity the cut through the arm moves away from the root."""
+    pytest.importorskip("ChopperWorkbench.core.structure")
+    post = box((40, 40, 180), (0, 0, 90))
+    arm = box((260, 40, 40), (150, 0, 160))
+    mesh = union(post, arm)
+    weights = {"util": 0.05}
+    plain = search(mesh, SearchSettings(printer=PRINTER, beam_width=1, plane_spacing=5,
+                                        weights={**OFF, "part": 1.0, **weights}))
+    loaded = search(mesh, SearchSettings(printer=PRINTER, beam_width=1, plane_spacing=5,
+                                         weights={**OFF, "part": 1.0, **weights,
+                                                  "structure": 1.0},
+                                         upright=(0, 0, 1), youngs_modulus=3500.0))
+    assert loaded.objective["structure"] <= plain.objective.get("structure", np.inf)
+
+    def root_distance(plan):
+        """How far from the arm's root (x = 20) the cuts that split the arm pass, at its axis."""
+        distances = []
+        for cut in plan.cuts:
+            n = np.asarray(cut.normal)
+            if abs(n[0]) > 0.5:
+                x = (cut.offset - n[1] * 0 - n[2] * 160) / n[0]
+                distances.append(abs(x - 20))
+        return min(distances) if distances else np.inf
+    assert root_distance(loaded) > root_distance(plain)
+
+
+# ---- the formulas against hand-computed values --------------------------------------------
+
+def test_part_and_utilization_formulas():
+    class P:  # a stand-in problem with the numbers the formulas read
+        theta0, printer_volume = 4, 1000.0
+    leaves = objectives.Leaves(np.array([[1, 2, 1]]), np.array([[500.0, 1500.0, 100.0]]))
+    b = objectives.Batch(None, None, None, leaves, np.array([0]))
+    assert objectives.PartCount().batch(P, b)[0] == pytest.approx(4 / 4)
+    # worst part: the 100 mm³ one: 1 - 100 / (1 × 1000)
+    assert objectives.Utilization().batch(P, b)[0] == pytest.approx(0.9)
+
+
+def test_connector_ratio_of_a_square_section():
+    """A 40 × 40 mm section sampled every 2 mm, with feasible sites only in its central
+    10 × 10 mm: A = 1600, a = hull (8 × 8 = 64) + perimeter 32 × r + π r²."""
+    spacing, r = 2.0, 5.0
+    grid = np.arange(-19, 20, spacing)
+    u, v = np.meshgrid(grid, grid, indexing="ij")
+    points = np.column_stack([np.zeros(u.size), u.ravel(), v.ravel()])
+    feasible = (np.abs(points[:, 1]) <= 5) & (np.abs(points[:, 2]) <= 5)
+    ratio = objectives.component_ratio(points, feasible, spacing ** 2, r, np.array([1, 0, 0.0]))
+    expected = 1600 / (10 * 10 + 40 * r + np.pi * r ** 2)   # sites span -5..5
+    assert ratio == pytest.approx(expected, rel=1e-9)
+    assert objectives.component_ratio(points, np.zeros(len(points), bool), 4.0, r,
+                                      np.array([1, 0, 0.0])) == np.inf
+
+
+def test_seam_cost_is_the_penalised_perimeter():
+    """One straight cut of a 300 × 60 × 40 bar at x = 0, with uniform penalty 1: the seam is the
+    section's perimeter, 200 mm; ε = 200 / d0."""
+    from ChopperWorkbench.core.candidates import evaluate_normal
+    from ChopperWorkbench.core.part import Part
+    from ChopperWorkbench.core.problem import Problem
+    mesh = closed(box((300, 60, 40)))
+    marks = np.ones(len(mesh.faces))   # every face marked with penalty 1
+    problem = Problem(mesh, SearchSettings(printer=PRINTER, weights={**OFF, "part": 1.0,
+                                                                     "seam": 0.1},
+                                           face_penalty=marks))
+    part = Part.from_mesh(mesh, problem)
+    batch = evaluate_normal(part, np.array([1.0, 0, 0]), problem)
+    j = int(np.argmin(np.abs(batch.offsets)))
+    assert batch.offsets[j] == pytest.approx(0.0)
+    assert batch.seam[j] == pytest.approx(200.0, rel=1e-9)
+    assert problem.d0 == pytest.approx(np.linalg.norm([300, 60, 40]), rel=1e-6)
+
+
+def test_fragility_marks_planes_within_tau_of_a_face_behind_material():
+    """A 100 × 100 × 10 mm slab, cut parallel to its faces: every plane through it leaves a
+    plate thinner than τ (15 mm)."""
+    from ChopperWorkbench.core.candidates import evaluate_normal
+    from ChopperWorkbench.core.part import Part
+    from ChopperWorkbench.core.problem import Problem
+    mesh = closed(box((100, 100, 10)).subdivide_to_size(20))
+    problem = Problem(mesh, SearchSettings(printer=(50.0, 50.0, 50.0), plane_spacing=1.0,
+                                           weights={**OFF, "part": 1.0, "fragility": 1.0}))
+    part = Part.from_mesh(mesh, problem)
+    across = evaluate_normal(part, np.array([0, 0, 1.0]), problem)
+    assert across.fragile.all()
+    along = evaluate_normal(part, np.array([1.0, 0, 0]), problem)
+    inner = np.abs(along.offsets) <= 50 - problem.fragility_tau
+    assert not along.fragile[inner].any()
+    assert along.fragile[~inner].all()     # within τ of the end faces: a thin end plate
