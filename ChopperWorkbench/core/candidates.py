@@ -16,7 +16,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage
-from scipy.spatial import cKDTree
 
 from . import obb
 
@@ -42,6 +41,7 @@ class CandidateBatch:
     frame: np.ndarray           # (2, m) index into frames of the box reaching theta
     frames: np.ndarray          # (f, 3, 3) frames the halves were measured in
     seam: np.ndarray            # (m,) ∫ p dx along the cross-section's boundary, mm
+    seams: "Seams" = None       # the boundary segments themselves
     sections: Sections = None   # None when no objective needs them
     fragile: np.ndarray = None  # (m,) bool: the cut leaves a thin fin; None when not evaluated
 
@@ -168,6 +168,33 @@ def _half_extents(vertices, edges, heights, offsets, frames):
     return np.where(np.isfinite(extents), extents, 0.0)
 
 
+def boundary_samples(seams, rows, count):
+    """``count`` points evenly spaced by arc length along each listed plane's section boundary.
+    Returns (points (k, 3), row (k,)), row = position in ``rows``; planes with no boundary give
+    none."""
+    lookup = np.full(int(max(seams.index.max(initial=-1), rows.max(initial=-1))) + 1, -1)
+    lookup[rows] = np.arange(len(rows))
+    row = lookup[seams.index] if len(seams.index) else np.empty(0, int)
+    keep = np.nonzero(row >= 0)[0]
+    if not len(keep):
+        return np.empty((0, 3)), np.empty(0, int)
+    keep = keep[np.argsort(row[keep], kind="stable")]
+    row = row[keep]
+    start, end = seams.start[keep], seams.end[keep]
+    length = np.linalg.norm(end - start, axis=1)
+    cumulative = np.cumsum(length)
+    total = np.bincount(row, length, minlength=len(rows))
+    before = np.concatenate([[0.0], np.cumsum(total)[:-1]])
+    present = np.nonzero(total > 0)[0]
+    # Target arc positions: (k + ½) / count of each plane's boundary length.
+    target = before[present, None] + total[present, None] * (np.arange(count) + 0.5) / count
+    which = np.minimum(np.searchsorted(cumulative, target.ravel()), len(keep) - 1)
+    t = 1.0 - (cumulative[which] - target.ravel()) / np.maximum(length[which], 1e-12)
+    t = np.clip(t, 0.0, 1.0)[:, None]
+    points = start[which] + t * (end[which] - start[which])
+    return points, np.repeat(present, count)
+
+
 def plane_axes(normal):
     """Two unit vectors (2, 3) spanning the plane normal to ``normal``."""
     n = np.asarray(normal, float)
@@ -192,16 +219,19 @@ def _sections(part, normal, offsets, segments, settings):
     inside the material on the plane and at the connector's half-length on either side.
 
     The grid is fine enough (spacing ≤ √2 × (radius + wall)) that every component able to hold a
-    connector holds a sample; a boundary loop with no sample near it is a component too thin for
-    one, and marks its plane ``missed``."""
+    connector holds a sample; a part of the section that holds none is too thin for one, and
+    marks its plane ``missed``."""
     field, radius, length = settings.field, settings.connector_radius, settings.connector_length
     needed = radius + settings.min_wall
     axes = plane_axes(normal)
     m = len(offsets)
     flat = part.mesh.vertices @ axes.T
     low, high = flat.min(axis=0), flat.max(axis=0)
-    spacing = max(min(float(np.max(high - low)) / settings.grid_size, np.sqrt(2) * needed),
-                  0.5 * field.pitch, 1e-3)
+    width = float(np.max(high - low))
+    # Connector sites need the fine grid; symmetry and structure only a sampling of the plane.
+    spacing = (min(width / settings.grid_size, np.sqrt(2) * needed) if settings.needs_connector
+               else width / (settings.grid_size / 2))
+    spacing = max(spacing, 0.5 * field.pitch, 1e-3)
     nu, nv = (np.floor((high - low) / spacing).astype(int) + 1)
     u = low[0] + spacing * (np.arange(nu) + 0.5 * ((high[0] - low[0]) / spacing - nu + 1))
     v = low[1] + spacing * (np.arange(nv) + 0.5 * ((high[1] - low[1]) / spacing - nv + 1))
@@ -230,38 +260,36 @@ def _sections(part, normal, offsets, segments, settings):
     for t in (-0.5 * length, 0.5 * length):
         if fits.any():
             fits[fits] = part_depth(part, field, points[fits] + t * normal) >= needed
-    missed = _unsampled_loops(segments, points, j, spacing, m)
+    missed = (_unsampled_components(segments, inside_grid, axes, u[0], v[0], spacing, structure)
+              if settings.needs_connector else np.zeros(m, bool))
     return Sections(points, j, labels[j, iu, iv], fits, spacing ** 2, spacing, missed)
 
 
-def _unsampled_loops(segments, samples, sample_index, spacing, m):
-    """(m,) True where some boundary loop of the plane's cross-section has no grid sample within
-    √2 × spacing: a component too thin or small to hold a sample."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
+def _unsampled_components(segments, inside_grid, axes, u0, v0, spacing, structure):
+    """(m,) True where part of a plane's cross-section holds no grid sample: a component too
+    thin or small for one. The section's boundary (the seam segments, drawn densely into the
+    grid) together with the inside samples forms regions; a region touched by the boundary but
+    holding no inside sample is such a component."""
+    m, nu, nv = inside_grid.shape
     missed = np.zeros(m, bool)
     if not len(segments.index):
         return missed
-    # Loops: crossing edges (per plane) are nodes, each straddling triangle links its two.
-    keys = np.concatenate([segments.start_edge, segments.end_edge]) * m \
-        + np.concatenate([segments.index, segments.index])
-    nodes, node_of = np.unique(keys, return_inverse=True)
-    k = len(segments.index)
-    graph = coo_matrix((np.ones(k), (node_of[:k], node_of[k:])), shape=(len(nodes), len(nodes)))
-    _, loop_of_node = connected_components(graph, directed=False)
-    loop = loop_of_node[node_of[:k]]
-    if not len(samples):
-        missed[segments.index] = True
-        return missed
-    # Planes are kept apart in a fourth coordinate so a sample only answers for its own plane.
-    far = 10.0 * (np.ptp(samples, axis=0).max() + spacing)
-    tree = cKDTree(np.column_stack([samples, sample_index * far]))
-    query = np.column_stack([segments.start, segments.index * far])
-    distance, _ = tree.query(query, distance_upper_bound=np.sqrt(2) * spacing * 1.001)
-    sampled = np.bincount(loop, np.isfinite(distance), minlength=loop.max() + 1) > 0
-    plane_of_loop = np.zeros(loop.max() + 1, int)
-    plane_of_loop[loop] = segments.index
-    missed[plane_of_loop[~sampled]] = True
+    length = np.linalg.norm(segments.end - segments.start, axis=1)
+    steps = np.ceil(length / (0.5 * spacing)).astype(int) + 1
+    owner = np.repeat(np.arange(len(steps)), steps)
+    t = (np.arange(steps.sum()) - np.repeat(np.cumsum(steps) - steps, steps)) \
+        / np.repeat(np.maximum(steps - 1, 1), steps)
+    points = segments.start[owner] + t[:, None] * (segments.end - segments.start)[owner]
+    flat = points @ axes.T
+    iu = np.clip(np.rint((flat[:, 0] - u0) / spacing).astype(int), 0, nu - 1)
+    iv = np.clip(np.rint((flat[:, 1] - v0) / spacing).astype(int), 0, nv - 1)
+    boundary = np.zeros(inside_grid.shape, bool)
+    boundary[segments.index[owner], iu, iv] = True
+    regions, count = ndimage.label(boundary | inside_grid, structure=structure)
+    holds_sample = np.zeros(count + 1, bool)
+    holds_sample[regions[inside_grid]] = True
+    empty = ~holds_sample[regions] & boundary
+    missed[np.nonzero(empty.any(axis=(1, 2)))[0]] = True
     return missed
 
 
@@ -323,7 +351,7 @@ def evaluate_normal(part, normal, settings):
     thetas, _ = obb.theta(extents, settings.printer)           # (2, m, f)
     best_frame = thetas.argmin(axis=-1)
     theta = np.take_along_axis(thetas, best_frame[..., None], -1)[..., 0]
-    batch = CandidateBatch(normal, offsets, volume, theta, best_frame, frames, seam)
+    batch = CandidateBatch(normal, offsets, volume, theta, best_frame, frames, seam, segments)
     if settings.needs_sections:
         batch.sections = _sections(part, normal, offsets, segments, settings)
     if settings.needs_fragility:

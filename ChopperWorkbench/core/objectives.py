@@ -116,7 +116,7 @@ class Symmetry(Objective):
 
     def batch(self, problem, b):
         from .symmetry import symmetry_objective
-        points, index = symmetry_samples(b.cuts.sections, b.rows)
+        points, index = symmetry_samples(b.cuts, b.rows)
         return symmetry_objective(problem.symmetry, problem.d0, b.tree.state.symmetry_points,
                                   points, index, b.m)
 
@@ -230,21 +230,11 @@ def _positions(index, rows):
     return lookup[index] if len(index) else np.empty(0, int)
 
 
-def symmetry_samples(sections, rows):
-    """At most SYMMETRY_SAMPLES_PER_CUT evenly spread section samples for each row."""
-    position = _positions(sections.index, rows)
-    keep = np.nonzero(position >= 0)[0]
-    if not len(keep):
-        return np.empty((0, 3)), np.empty(0, int)
-    pos = position[keep]
-    order = np.argsort(pos, kind="stable")
-    keep, pos = keep[order], pos[order]
-    counts = np.bincount(pos, minlength=len(rows))
-    start = np.cumsum(counts) - counts
-    rank = np.arange(len(pos)) - start[pos]
-    stride = np.maximum(counts // SYMMETRY_SAMPLES_PER_CUT, 1)[pos]
-    chosen = (rank % stride == 0) & (rank // stride < SYMMETRY_SAMPLES_PER_CUT)
-    return sections.points[keep[chosen]], pos[chosen]
+def symmetry_samples(cuts, rows):
+    """Points on each listed candidate's cut plane for eq. 9: evenly spaced along the section's
+    boundary, which describes its shape at any size (a coarse interior grid can miss it)."""
+    from .candidates import boundary_samples
+    return boundary_samples(cuts.seams, rows, SYMMETRY_SAMPLES_PER_CUT)
 
 
 ALL_OBJECTIVES = (PartCount(), Utilization(), Fragility(), Connector(), Seam(), Symmetry(),

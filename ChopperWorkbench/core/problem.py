@@ -72,8 +72,9 @@ class Problem:
         self.fragility_tau = float(settings.fragility_tau if settings.fragility_tau is not None
                                    else 3.0 * settings.connector_radius)
         self.fragility_rays = 2000
-        self.needs_sections = bool(enabled & {"connector", "symmetry", "structure"})
+        self.needs_sections = bool(enabled & {"connector", "structure"})
         self.needs_fragility = "fragility" in enabled
+        self.needs_connector = "connector" in enabled
         self.field = self.symmetry = self.stress = None
         if self.needs_sections:
             from .fields import DistanceField

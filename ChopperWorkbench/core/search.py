@@ -226,13 +226,10 @@ def _next_state(tree, target, batch, j, problem):
     """The state after candidate j: the objectives' running sums and the connector records."""
     state = tree.state
     new = replace(state, seam_sum=state.seam_sum + batch.seam[j] / problem.d0)
-    sections = batch.sections
-    if sections is None:
-        return new
     rows = np.array([j])
     names = {o.name for o in problem.objectives}
     if "symmetry" in names:
-        points, _ = objectives.symmetry_samples(sections, rows)
+        points, _ = objectives.symmetry_samples(batch, rows)
         new.symmetry_points = np.vstack([state.symmetry_points, points])
     if "structure" in names:
         b = objectives.Batch(tree, target, batch, _candidates(tree, target, batch), rows)
