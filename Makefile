@@ -33,7 +33,8 @@ test: setup
 	$(VENV)/bin/python -m pytest -q -ra
 
 bench: setup
-	$(VENV)/bin/python bench/run.py --out bench/results.md
+	$(VENV)/bin/pip install -q matplotlib
+	$(VENV)/bin/python bench/run.py --out bench
 
 clean:
 	rm -rf $(VENV) out

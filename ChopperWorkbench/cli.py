@@ -113,6 +113,9 @@ def _parser():
                       help="CAD input: faces where seams should not run")
     chop.add_argument("--prefer-faces", type=face_names, default=[], metavar="Face1",
                       help="CAD input: faces where seams may run")
+    chop.add_argument("--normals", type=int, default=129, metavar="N",
+                      help="uniform cut directions tried (plus each part's 3 box axes); 129 "
+                      "(the paper's subdivided octahedron) by default")
     chop.add_argument("--workers", type=int, default=0, metavar="N",
                       help="processes evaluating cuts (default: all cores)")
     chop.add_argument("--overwrite", action="store_true",
@@ -162,12 +165,14 @@ def chop_command(args, say):
             raise UsageError(f"unknown objective '{name}' in --weight; use one of "
                              + ", ".join(weights))
         weights[name] = value
+    if args.normals < 1:
+        raise UsageError("--normals must be at least 1")
     if args.connector_radius <= 0:
         raise UsageError("--connector-radius must be a positive length in mm")
     settings = SearchSettings(printer=args.printer, beam_width=args.beam_width,
                               plane_spacing=args.plane_spacing, weights=weights,
                               connector_radius=args.connector_radius, upright=args.upright,
-                              workers=args.workers)
+                              normal_count=args.normals, workers=args.workers)
     try:
         with export.staged_folder(args.out, args.overwrite) as staging:
             model = inputs.load(args.input, args.scale, args.object)
@@ -202,8 +207,11 @@ def chop_command(args, say):
                 timings = {"search": searched - started, "cad": built - searched,
                            "export": exported - built, "total": exported - started}
                 data = export.report(chop, args.input, files, timings, {
-                    "document": doc_name, "search": {**search_info, "beam_width": args.beam_width,
-                                                     "plane_spacing_mm": args.plane_spacing},
+                    "document": doc_name, "search": {
+                        **search_info, "beam_width": args.beam_width,
+                        "plane_spacing_mm": args.plane_spacing, "normals": args.normals,
+                        "connector_radius_mm": args.connector_radius, "weights": weights,
+                        "upright": args.upright, "workers": args.workers},
                     "freecad": export.freecad_version(), "warnings": model.warnings})
                 with open(os.path.join(staging, "report.json"), "w") as out:
                     json.dump(data, out, indent=1)

@@ -1,8 +1,16 @@
 """`make bench`: run `chopper chop` on the corpus cases (../shared/corpus/cases.json) and write a
-table: case, triangles searched, parts, objective, search/cad/export seconds, peak memory.
+table per settings: case, triangles searched, parts, objective, search/cad/export seconds, peak
+memory, and the peer's (pychop3d) parts and wall time beside ours.
 
-Each case runs in its own process (so peak memory is that run's own, from wait4's rusage) with a
-time limit. Usage: python bench/run.py [--out FILE] [--only SUBSTRING ...] [--timeout S]"""
+- `paper`: the paper's settings and all its objectives (129 + 3 normals, 5 mm, b = 4, connector
+  feasibility with 5 mm radius connectors);
+- `peer`: each case at the settings pychop3d was run with (its beam width, plane spacing,
+  connector size and 25 normals), for the speed comparison.
+Each case runs in its own process (peak memory is that run's own, from wait4's rusage) with a
+time limit. Also plots search time against triangles and against beam width (log-log PNG).
+
+Usage: python bench/run.py [--out DIR] [--only SUBSTRING ...] [--settings paper peer]
+       [--timeout S] [--beam-widths 1 2 4 8] [--beam-case NAME]"""
 
 import argparse
 import json
@@ -16,12 +24,23 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CORPUS = os.path.join(ROOT, "..", "shared", "corpus")
 
 
-def run_case(case, timeout, workdir):
-    out = os.path.join(workdir, os.path.basename(case["file"]))
+def settings_args(case, settings):
+    if settings == "paper":
+        return ["--weight", "connector=1", "--connector-radius", "5"]
+    peer = case.get("pychop3d", {}).get("settings", {})
+    return ["--weight", "connector=1",
+            "--beam-width", str(peer.get("beam_width", 2)),
+            "--plane-spacing", str(peer.get("plane_spacing_mm", 20)),
+            "--connector-radius", str(peer.get("connector_mm", 10) / 2),
+            "--normals", "25"]
+
+
+def run_case(case, extra, timeout, workdir):
+    out = os.path.join(workdir, os.path.basename(case["file"]) + "-" + str(time.monotonic_ns()))
     printer = "x".join(f"{v:g}" for v in case["printer_mm"])
     command = [sys.executable, "-m", "ChopperWorkbench.cli", "chop",
                os.path.join(CORPUS, case["file"]), "--scale", str(case["scale"]),
-               "--printer", printer, "--out", out, "--quiet"]
+               "--printer", printer, "--out", out, "--quiet", *extra]
     started = time.perf_counter()
     with tempfile.TemporaryFile("w+") as errors:
         process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=errors,
@@ -35,65 +54,123 @@ def run_case(case, timeout, workdir):
                 process.kill()
                 timed_out = True
             time.sleep(0.2)
-        process.returncode = os.waitstatus_to_exitcode(status)
         errors.seek(0)
         stderr = errors.read()
     wall = time.perf_counter() - started
+    peer = case.get("pychop3d", {})
     row = {"case": case["file"], "expect": case.get("expect", ""), "wall_s": wall,
-           "exit": process.returncode, "peak_mb": usage.ru_maxrss / 1024}
+           "exit": os.waitstatus_to_exitcode(status), "peak_mb": usage.ru_maxrss / 1024,
+           "peer_parts": peer.get("parts"), "peer_wall_s": peer.get("wall_s")}
     report_path = os.path.join(out, "report.json")
     if os.path.isfile(report_path):
         with open(report_path) as f:
             report = json.load(f)
         row.update(parts=len(report["pieces"]), objective=report["objective"]["total"],
-                   triangles=report["search"]["triangles"], **{
-                       k: report["timings_s"][k] for k in ("search", "cad", "export")})
+                   triangles=report["search"]["triangles"],
+                   terms=report["objective"],
+                   **{k: report["timings_s"][k] for k in ("search", "cad", "export")})
         row["result"] = "chopped"
     else:
-        lines = stderr.strip().splitlines()
-        row["result"] = "timeout" if timed_out else (lines[-1] if lines else f"exit {process.returncode}")
+        lines = [l for l in stderr.strip().splitlines() if l.startswith("chopper:")]
+        row["result"] = "timeout" if timed_out else (lines[-1] if lines else
+                                                     f"exit {row['exit']}")
     return row
 
 
 def main():
     parser = argparse.ArgumentParser()
-    parser.add_argument("--out", default=os.path.join(ROOT, "bench", "results.md"))
+    parser.add_argument("--out", default=os.path.join(ROOT, "bench"))
     parser.add_argument("--only", nargs="*", default=[])
+    parser.add_argument("--settings", nargs="*", default=["paper", "peer"])
     parser.add_argument("--timeout", type=float, default=900)
+    parser.add_argument("--beam-widths", nargs="*", type=int, default=[1, 2, 4, 8])
+    parser.add_argument("--beam-case", default="bent_arm.stl")
     args = parser.parse_args()
     with open(os.path.join(CORPUS, "cases.json")) as f:
         cases = json.load(f)["cases"]
     if args.only:
         cases = [c for c in cases if any(s in c["file"] for s in args.only)]
-    rows = []
+    tables = {}
     with tempfile.TemporaryDirectory() as workdir:
-        for case in cases:
-            row = run_case(case, args.timeout, workdir)
-            rows.append(row)
-            print(_line(row), flush=True)
-    with open(args.out, "w") as f:
-        f.write(_table(rows))
-    print(f"table written to {args.out}")
+        for settings in args.settings:
+            rows = []
+            for case in cases:
+                if settings == "peer" and case.get("pychop3d", {}).get("parts") is None:
+                    continue  # no peer figure to compare with
+                row = run_case(case, settings_args(case, settings), args.timeout, workdir)
+                rows.append(row)
+                print(settings, _line(row), flush=True)
+            tables[settings] = rows
+        beam = []
+        chosen = [c for c in cases if c["file"].endswith(args.beam_case)]
+        for width in args.beam_widths if chosen else []:
+            row = run_case(chosen[0], settings_args(chosen[0], "paper")
+                           + ["--beam-width", str(width)], args.timeout, workdir)
+            row["beam_width"] = width
+            beam.append(row)
+            print("beam", width, _line(row), flush=True)
+    os.makedirs(args.out, exist_ok=True)
+    with open(os.path.join(args.out, "results.md"), "w") as f:
+        for settings, rows in tables.items():
+            f.write(f"## {settings} settings\n\n{_table(rows)}\n")
+        if beam:
+            f.write("## search time against beam width (" + args.beam_case + ")\n\n"
+                    "| beam width | search s | parts | objective |\n|---|---|---|---|\n")
+            for r in beam:
+                f.write(f"| {r['beam_width']} | {_cell(r, 'search')} | {_cell(r, 'parts')} | "
+                        f"{_cell(r, 'objective', '{:.4f}')} |\n")
+    with open(os.path.join(args.out, "results.json"), "w") as f:
+        json.dump({"tables": tables, "beam": beam}, f, indent=1)
+    _plot(tables.get("paper", []), beam, os.path.join(args.out, "scaling.png"))
+    print(f"written to {args.out}/results.md, results.json, scaling.png")
 
 
 def _line(row):
-    return " | ".join(str(v) if not isinstance(v, float) else f"{v:.2f}" for v in row.values())
+    return " | ".join(f"{k}={v:.2f}" if isinstance(v, float) else f"{k}={v}"
+                      for k, v in row.items() if k != "terms")
+
+
+def _cell(row, key, fmt="{:.1f}"):
+    value = row.get(key)
+    return "" if value is None else (fmt.format(value) if isinstance(value, float) else str(value))
 
 
 def _table(rows):
-    header = ("| case | expect | triangles | parts | objective | search s | cad s | export s | "
-              "wall s | peak MB | result |\n|---|---|---|---|---|---|---|---|---|---|---|\n")
-
-    def cell(row, key, fmt="{:.1f}"):
-        value = row.get(key)
-        return "" if value is None else (fmt.format(value) if isinstance(value, float) else str(value))
-
-    body = "".join(
-        f"| {r['case']} | {r['expect']} | {cell(r, 'triangles')} | {cell(r, 'parts')} | "
-        f"{cell(r, 'objective', '{:.4f}')} | {cell(r, 'search')} | {cell(r, 'cad')} | "
-        f"{cell(r, 'export')} | {cell(r, 'wall_s')} | {cell(r, 'peak_mb', '{:.0f}')} | "
-        f"{r['result'][:90]} |\n" for r in rows)
+    header = ("| case | triangles | parts (peer) | objective | search s | cad s | export s | "
+              "wall s (peer) | speed-up | peak MB | result |\n"
+              "|---|---|---|---|---|---|---|---|---|---|---|\n")
+    body = ""
+    for r in rows:
+        speedup = (f"{r['peer_wall_s'] / r['wall_s']:.0f}×"
+                   if r.get("peer_wall_s") and r.get("result") == "chopped" else "")
+        peer_parts = f" ({r['peer_parts']})" if r.get("peer_parts") else ""
+        peer_wall = f" ({r['peer_wall_s']:.0f})" if r.get("peer_wall_s") else ""
+        body += (f"| {r['case']} | {_cell(r, 'triangles')} | {_cell(r, 'parts')}{peer_parts} | "
+                 f"{_cell(r, 'objective', '{:.4f}')} | {_cell(r, 'search')} | {_cell(r, 'cad')} | "
+                 f"{_cell(r, 'export')} | {_cell(r, 'wall_s')}{peer_wall} | {speedup} | "
+                 f"{_cell(r, 'peak_mb', '{:.0f}')} | {r['result'][:80]} |\n")
     return header + body
+
+
+def _plot(rows, beam, path):
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print("matplotlib missing: no plot (pip install matplotlib)")
+        return
+    figure, (left, right) = plt.subplots(1, 2, figsize=(10, 4))
+    done = [r for r in rows if r.get("search")]
+    left.loglog([r["triangles"] for r in done], [r["search"] for r in done], "o")
+    left.set(xlabel="triangles searched", ylabel="search time (s)",
+             title="search time against model size")
+    done = [r for r in beam if r.get("search")]
+    right.loglog([r["beam_width"] for r in done], [r["search"] for r in done], "o-")
+    right.set(xlabel="beam width b", ylabel="search time (s)",
+              title="search time against beam width")
+    figure.tight_layout()
+    figure.savefig(path, dpi=100)
 
 
 if __name__ == "__main__":

@@ -195,13 +195,12 @@ class DistanceField:
             else _cap_pitch(mesh.bounds, float(pitch), max_voxels)
         mask, origin, pitch = inside_voxels(mesh, pitch)
         half = 0.5 * pitch
+        # Outside is a flat -pitch/2, not a distance: callers only ask how deep a point is in
+        # the material, and skipping the second transform halves the time.
         values = np.full(mask.shape, -half, np.float32)
         if mask.any():                 # there is always outside: the grid is padded
             depth = ndimage.distance_transform_edt(mask, sampling=pitch)
             values[mask] = depth[mask] - half
-            del depth
-            height = ndimage.distance_transform_edt(~mask, sampling=pitch)
-            values[~mask] = half - height[~mask]
         return cls(values, origin, pitch)
 
     def distance(self, points):

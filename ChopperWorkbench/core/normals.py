@@ -45,3 +45,22 @@ def uniform_normals(subdivisions=3):
     normals = np.array(list(unique.values()))
     normals.setflags(write=False)
     return normals
+
+
+def hemisphere_directions(count):
+    """``count`` unit normals (count, 3) spread evenly over the upper hemisphere (golden spiral):
+    one per antipodal pair, since n and −n give the same plane. Deterministic."""
+    i = np.arange(count)
+    z = (i + 0.5) / count                       # uniform in z is uniform in area
+    r = np.sqrt(1.0 - z * z)
+    phi = i * np.pi * (3.0 - np.sqrt(5.0))
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+
+
+def candidate_normals(count=129):
+    """The search's uniform directions: the paper's subdivided octahedron when ``count`` is one
+    of its sizes (9, 33, 129, 513), else a golden spiral of that many."""
+    for subdivisions in range(5):
+        if count == 2 * 4 ** subdivisions + 1:
+            return uniform_normals(subdivisions)
+    return hemisphere_directions(count)

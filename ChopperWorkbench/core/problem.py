@@ -21,7 +21,7 @@ class SearchSettings:
     plane_spacing: float = 5.0              # mm between candidate offsets
     weights: dict = field(default_factory=lambda: dict(objectives.DEFAULT_WEIGHTS))
     diversity: float = 0.1                  # × printer diagonal: closer trees are pruned
-    normal_subdivisions: int = 3            # 129 uniform normals
+    normal_count: int = 129                 # uniform directions (+ the part's 3 OBB axes)
     connector_radius: float = 5.0           # mm, circumradius the feasibility check assumes
     connector_length: float = 20.0          # mm, across the cut (half on each side)
     min_wall: float = 1.2                   # mm of material around a connector
@@ -39,6 +39,8 @@ class SearchSettings:
             raise ValueError("printer size must be three positive lengths in mm")
         if self.beam_width < 1:
             raise ValueError("beam width must be at least 1")
+        if self.normal_count < 1:
+            raise ValueError("the number of normals must be at least 1")
         if not self.plane_spacing > 0:
             raise ValueError("plane spacing must be a positive length in mm")
         unknown = set(self.weights) - {o.name for o in objectives.ALL_OBJECTIVES}
@@ -78,7 +80,11 @@ class Problem:
         self.field = self.symmetry = self.stress = None
         if self.needs_sections:
             from .fields import DistanceField
-            self.field = DistanceField.from_mesh(mesh)
+            extent = np.ptp(mesh.bounds, axis=0)
+            # Fine enough to tell a connector's depth in the thinnest wall, within a budget.
+            pitch = min(extent.max() / 160, extent.min() / 24,
+                        (self.connector_radius + self.min_wall) / 3)
+            self.field = DistanceField.from_mesh(mesh, pitch, max_voxels=6_000_000)
         if "symmetry" in enabled:
             from .symmetry import detect_symmetry
             self.symmetry = detect_symmetry(mesh)

@@ -8,7 +8,7 @@ import numpy as np
 
 from . import objectives
 from .candidates import evaluate_normal
-from .normals import uniform_normals
+from .normals import candidate_normals
 from .part import Part, cut_mesh
 from .plan import BELOW, ABOVE, Cut, Plan
 from .problem import Problem, SearchSettings  # noqa: F401  (SearchSettings is public here)
@@ -171,7 +171,7 @@ def _extend(tree, problem, evaluator):
     Returns ([Tree], number of candidates evaluated)."""
     target = tree.largest_leaf()
     part = tree.parts[target]
-    normals = np.vstack([uniform_normals(problem.settings.normal_subdivisions), part.obb_frame])
+    normals = np.vstack([candidate_normals(problem.settings.normal_count), part.obb_frame])
     totals = evaluator.totals(tree, target, normals)
     if not any(len(t) for t in totals):
         return [], 0

@@ -13,6 +13,8 @@ import trimesh
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
+from .normals import hemisphere_directions
+
 # The first pass ranks all directions by a distance field of the samples on a grid of this many
 # cells along the box's longest side (error under two cells, ~3% of the diagonal), looked up at
 # the mirror images of this many of them: a prefix of the (random-order) samples is itself a
@@ -52,16 +54,6 @@ class SymmetryPlane:
 
 def _reflect(points, normal, offset):
     return points - 2.0 * (points @ normal - offset)[:, None] * normal
-
-
-def hemisphere_directions(count):
-    """``count`` unit normals (count, 3) spread evenly over the upper hemisphere (golden spiral):
-    one per antipodal pair, since n and −n give the same plane. Deterministic."""
-    i = np.arange(count)
-    z = (i + 0.5) / count                       # uniform in z is uniform in area
-    r = np.sqrt(1.0 - z * z)
-    phi = i * np.pi * (3.0 - np.sqrt(5.0))
-    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
 
 
 def _hausdorff(tree, points, normal, offset):

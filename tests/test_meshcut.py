@@ -1,0 +1,235 @@
+"""Mesh repair, cutting a Plan with manifold3d, and writing the pieces: no FreeCAD here."""
+
+import itertools
+import os
+import time
+
+import numpy as np
+import pytest
+import trimesh
+
+from conftest import CORPUS
+from ChopperWorkbench.core import meshcut
+from ChopperWorkbench.core.plan import Cut, Plan
+
+manifold3d = pytest.importorskip("manifold3d")
+
+
+def corpus_mesh(name):
+    path = os.path.join(CORPUS, "meshes", name)
+    if not os.path.isfile(path):
+        pytest.fail(f"corpus mesh {name} missing: ../shared/corpus must sit beside the repository")
+    return trimesh.load(path, force="mesh")
+
+
+def box(extents=(40.0, 30.0, 20.0), centre=(0.0, 0.0, 0.0)):
+    mesh = trimesh.creation.box(extents)
+    mesh.apply_translation(centre)
+    return mesh
+
+
+def assert_solid(mesh):
+    assert mesh.is_watertight and mesh.is_winding_consistent
+    assert mesh.volume > 0
+
+
+# ---------------------------------------------------------------------------------------------
+# repair
+
+def test_repair_closes_a_box_with_a_missing_side_exactly():
+    whole = box()
+    top = whole.face_normals[:, 2] > 0.5        # the two triangles of the +z side
+    open_box = trimesh.Trimesh(whole.vertices, whole.faces[~top], process=False)
+    assert not open_box.is_watertight
+    mesh, changes = meshcut.repair(open_box)
+    assert_solid(mesh)
+    assert mesh.volume == pytest.approx(whole.volume, rel=1e-9)
+    assert len(mesh.faces) == len(whole.faces)   # the square is two triangles again
+    assert any("filled 1 hole" in c for c in changes), changes
+
+
+def test_repair_leaves_a_closed_mesh_alone():
+    mesh, changes = meshcut.repair(box())
+    assert_solid(mesh)
+    assert changes == []
+
+
+def test_repair_turns_an_inside_out_mesh_outwards():
+    inside_out = box()
+    inside_out.invert()
+    mesh, changes = meshcut.repair(inside_out)
+    assert_solid(mesh)
+    assert mesh.volume == pytest.approx(box().volume, rel=1e-12)
+    assert any("fixed normals" in c for c in changes), changes
+    # two triangles wound against the rest: the majority decides, only those two turn
+    mixed = box()
+    faces = mixed.faces.copy()
+    faces[[3, 7]] = faces[[3, 7], ::-1]
+    mesh, changes = meshcut.repair(trimesh.Trimesh(mixed.vertices, faces, process=False))
+    assert_solid(mesh)
+    assert "fixed normals (2 faces reversed)" in changes
+
+
+def test_repair_removes_duplicate_and_degenerate_faces():
+    whole = box()
+    faces = np.vstack([whole.faces, whole.faces[:3], [[0, 0, 1]]])   # 3 copies, 1 degenerate
+    mesh, changes = meshcut.repair(trimesh.Trimesh(whole.vertices, faces, process=False))
+    assert_solid(mesh)
+    assert len(mesh.faces) == len(whole.faces)
+    assert mesh.volume == pytest.approx(whole.volume, rel=1e-12)
+    assert "removed 3 duplicate faces" in changes and "removed 1 degenerate face" in changes
+
+
+def test_repair_merges_split_vertices():
+    soup = box()
+    soup = trimesh.Trimesh(soup.triangles.reshape(-1, 3), np.arange(36).reshape(-1, 3),
+                           process=False)   # every triangle with its own corners
+    mesh, changes = meshcut.repair(soup)
+    assert_solid(mesh)
+    assert len(mesh.vertices) == 8
+    assert "merged 28 duplicate vertices" in changes
+
+
+def test_repair_drops_a_back_to_back_pair_joining_two_touching_boxes():
+    # Two boxes sharing the square x = 0, the right one the mirror image of the left: each brings
+    # its own copy of the same two triangles there, wound opposite ways.
+    left = box((20, 30, 20), (-10, 0, 0))
+    right = left.copy().apply_transform(np.diag([-1.0, 1.0, 1.0, 1.0]))   # trimesh rewinds it
+    mesh, changes = meshcut.repair(trimesh.util.concatenate([left, right]))
+    assert_solid(mesh)
+    assert mesh.volume == pytest.approx(40 * 30 * 20, rel=1e-12)
+    assert len(mesh.split(only_watertight=False)) == 1
+    assert any("back-to-back" in c for c in changes), changes
+
+
+def test_repair_unites_overlapping_bodies_and_keeps_voids():
+    a, b = box((20, 20, 20), (0, 0, 0)), box((20, 20, 20), (10, 0, 0))
+    mesh, changes = meshcut.repair(trimesh.util.concatenate([a, b]))
+    assert_solid(mesh)
+    assert mesh.volume == pytest.approx(30 * 20 * 20, rel=1e-9)
+    assert any("united 2 overlapping bodies into 1" in c for c in changes), changes
+    # a hollow box: the inner shell wound inwards is a void and stays one
+    void = box((10, 10, 10))
+    void.invert()
+    hollow, changes = meshcut.repair(trimesh.util.concatenate([box(), void]))
+    assert_solid(hollow)
+    assert hollow.volume == pytest.approx(box().volume - 1000, rel=1e-12)
+    assert changes == []
+
+
+def test_repair_rejects_non_manifold_edges():
+    # Two boxes touching along one edge: that edge has four triangles.
+    a, b = box((10, 10, 10), (5, 5, 0)), box((10, 10, 10), (-5, -5, 0))
+    with pytest.raises(ValueError, match="non-manifold edges"):
+        meshcut.repair(trimesh.util.concatenate([a, b]))
+
+
+def test_repair_rejects_an_open_surface_with_a_huge_hole():
+    sphere = trimesh.creation.icosphere(3, radius=20)
+    bowl = trimesh.Trimesh(sphere.vertices, sphere.faces[sphere.triangles_center[:, 2] > 0])
+    with pytest.raises(ValueError, match="open surface"):
+        meshcut.repair(bowl)
+
+
+def test_repair_closes_the_stanford_bunny():
+    bunny = corpus_mesh("stanford-bunny.obj")
+    assert not bunny.is_watertight
+    start = time.perf_counter()
+    mesh, changes = meshcut.repair(bunny)
+    assert time.perf_counter() - start < 15
+    assert_solid(mesh)
+    assert len(bunny.faces) < len(mesh.faces) < 1.05 * len(bunny.faces)
+    assert 0.3 < mesh.volume / mesh.convex_hull.volume < 1
+    assert any(c.startswith("filled") for c in changes), changes
+
+
+def test_repair_rejects_the_flat_alligator():
+    with pytest.raises(ValueError, match="flat sheet"):
+        meshcut.repair(corpus_mesh("alligator.obj"))
+
+
+@pytest.mark.parametrize("name", ["teapot.obj", "suzanne.obj"])
+def test_open_multi_body_models_are_repaired_into_one_solid(name):
+    mesh, changes = meshcut.repair(corpus_mesh(name))
+    assert_solid(mesh)
+    assert len(mesh.split(only_watertight=False)) == 1
+    assert any(c.startswith("filled") for c in changes)
+    assert any(c.startswith("united") for c in changes)
+
+
+# ---------------------------------------------------------------------------------------------
+# cut_pieces
+
+def two_cut_plan():
+    """Part 0 by x = 0 into 1 (x ≤ 0) and 2; part 2 by y = 0 into 3 (y ≤ 0) and 4."""
+    return Plan([Cut(0, (1.0, 0.0, 0.0), 0.0, 1, 2), Cut(2, (0.0, 1.0, 0.0), 0.0, 3, 4)],
+                [1, 3, 4])
+
+
+def test_cut_pieces_of_a_box():
+    solid = box((40, 30, 20), (5, 3, 0))      # x in [-15, 25], y in [-12, 18]
+    pieces = meshcut.cut_pieces(solid, two_cut_plan())
+    assert set(pieces) == {1, 3, 4}
+    for piece in pieces.values():
+        assert_solid(piece)
+    expected = {1: 15 * 30 * 20, 3: 25 * 12 * 20, 4: 25 * 18 * 20}
+    for leaf, volume in expected.items():
+        assert pieces[leaf].volume == pytest.approx(volume, rel=1e-12)
+    assert pieces[1].bounds[1, 0] == pytest.approx(0, abs=1e-12)
+    assert pieces[3].bounds[1, 1] == pytest.approx(0, abs=1e-12)
+    solids = {leaf: meshcut.to_manifold(p) for leaf, p in pieces.items()}
+    for a, b in itertools.combinations(solids, 2):
+        assert abs((solids[a] ^ solids[b]).volume()) < 1e-9 * solid.volume
+    union = manifold3d.Manifold.batch_boolean(list(solids.values()), manifold3d.OpType.Add)
+    assert union.volume() == pytest.approx(solid.volume, rel=1e-12)
+
+
+def test_cut_pieces_of_the_bunny_keep_the_volume_to_double_precision():
+    bunny, _ = meshcut.repair(corpus_mesh("stanford-bunny.obj"))
+    bunny.apply_scale(1000)     # m to mm, as the corpus case does
+    c = bunny.bounds.mean(axis=0)
+    slant = np.array([0.3, 0.9, 0.1]) / np.linalg.norm([0.3, 0.9, 0.1])
+    plan = Plan([Cut(0, (1.0, 0.0, 0.0), c[0], 1, 2), Cut(1, (0.0, 1.0, 0.0), c[1], 3, 4),
+                 Cut(2, tuple(slant), float(slant @ c), 5, 6)], [3, 4, 5, 6])
+    pieces = meshcut.cut_pieces(bunny, plan)
+    for piece in pieces.values():
+        assert_solid(piece)
+    total = sum(p.volume for p in pieces.values())
+    assert total == pytest.approx(bunny.volume, rel=1e-9)
+
+
+def test_cut_pieces_names_an_empty_leaf():
+    plan = Plan([Cut(0, (1.0, 0.0, 0.0), 100.0, 1, 2)], [1, 2])   # misses the box
+    with pytest.raises(RuntimeError, match="piece 2"):
+        meshcut.cut_pieces(box(), plan)
+
+
+# ---------------------------------------------------------------------------------------------
+# files
+
+def test_3mf_round_trip(tmp_path):
+    pieces = meshcut.cut_pieces(box((40, 30, 20), (5, 3, 0)), two_cut_plan())
+    named = {f"piece {leaf}": mesh for leaf, mesh in pieces.items()}
+    path = tmp_path / "pieces.3mf"
+    meshcut.write_3mf(path, named)
+    back = meshcut.read_3mf(path)
+    assert set(back) == set(named)
+    for name, mesh in named.items():
+        assert back[name].is_watertight
+        assert back[name].volume == pytest.approx(mesh.volume, rel=1e-12)
+        assert np.array_equal(back[name].vertices, mesh.vertices)
+    try:
+        import lxml  # noqa: F401  trimesh reads 3MF only with lxml
+    except ImportError:
+        return
+    scene = trimesh.load(path)
+    assert sum(g.volume for g in scene.geometry.values()) == \
+        pytest.approx(sum(m.volume for m in named.values()), rel=1e-12)
+
+
+def test_stl_written_reads_back(tmp_path):
+    path = tmp_path / "box.stl"
+    meshcut.write_stl(path, box())
+    back = trimesh.load(path)
+    assert back.is_watertight
+    assert back.volume == pytest.approx(box().volume, rel=1e-6)   # STL is float32
