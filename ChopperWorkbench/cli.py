@@ -75,11 +75,12 @@ def _parser():
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     chop = commands.add_parser(
         "chop", help="chop a model into pieces that fit the printer",
-        description="Chop INPUT into pieces that fit the printer. Writes into DIR one .step and "
-        ".stl per piece, the parametric .FCStd document and report.json.")
+        description="Chop INPUT into pieces that fit the printer. Writes into DIR, per piece, a "
+        ".step and an .stl (CAD input) or an .stl and a .3mf (mesh input), the parametric .FCStd "
+        "document and report.json.")
     chop.add_argument("input", metavar="INPUT",
-                      help="model: .step/.stp, .brep, .FCStd (see --object), or a closed "
-                      ".stl/.obj/.ply mesh")
+                      help="model: .step/.stp, .brep, .FCStd (see --object), or a mesh "
+                      ".stl/.obj/.ply/.3mf (repaired if it is not closed, with a warning)")
     chop.add_argument("--printer", required=True, type=printer_size, metavar="XxYxZ",
                       help="printer build volume in mm, e.g. 200x200x200")
     chop.add_argument("--out", required=True, metavar="DIR",
@@ -118,6 +119,8 @@ def _parser():
                       "(the paper's subdivided octahedron) by default")
     chop.add_argument("--workers", type=int, default=0, metavar="N",
                       help="processes evaluating cuts (default: all cores)")
+    chop.add_argument("--step", action="store_true",
+                      help="mesh input: also write each piece as STEP (one face per triangle)")
     chop.add_argument("--overwrite", action="store_true",
                       help="replace DIR if it already holds files")
     chop.add_argument("--quiet", action="store_true", help="print nothing but errors")
@@ -178,9 +181,10 @@ def chop_command(args, say):
             model = inputs.load(args.input, args.scale, args.object)
             for warning in model.warnings:
                 print(f"chopper: warning: {warning}", file=sys.stderr)
-            box = model.shape.BoundBox
-            say(f"{args.input}: {box.XLength:.1f} x {box.YLength:.1f} x {box.ZLength:.1f} mm, "
-                f"{model.shape.Volume:.0f} mm³; printer {_size(args.printer)} mm")
+            (sx, sy, sz), volume = model.size()
+            kind = "mesh" if model.mesh is not None else "solid"
+            say(f"{args.input}: {kind} {sx:.1f} x {sy:.1f} x {sz:.1f} mm, {volume:.0f} mm³; "
+                f"printer {_size(args.printer)} mm")
 
             def progress(p):
                 best = min(p.beam)
@@ -190,17 +194,26 @@ def chop_command(args, say):
 
             doc = App.newDocument(export.file_stem(model.label))
             try:
-                source = doc.addObject("Part::Feature", "Source")
-                source.Label, source.Shape = model.label, model.shape
-                plan, search_info = document.plan_for(model.shape, settings, progress,
-                                                      avoid=args.avoid_faces,
-                                                      prefer=args.prefer_faces)
+                if model.mesh is not None:
+                    if args.avoid_faces or args.prefer_faces:
+                        raise UsageError("--avoid-faces and --prefer-faces name faces of a CAD "
+                                         "solid; a mesh has none")
+                    from .cad import meshes
+                    source = doc.addObject("Mesh::Feature", "Source")
+                    source.Label, source.Mesh = model.label, meshes.to_freecad(model.mesh)
+                    plan, search_info = document.plan_for_mesh(model.mesh, settings, progress)
+                else:
+                    source = doc.addObject("Part::Feature", "Source")
+                    source.Label, source.Shape = model.label, model.shape
+                    plan, search_info = document.plan_for(model.shape, settings, progress,
+                                                          avoid=args.avoid_faces,
+                                                          prefer=args.prefer_faces)
                 searched = time.perf_counter()
                 chop = document.build(doc, source, plan, settings, args.avoid_faces,
                                       args.prefer_faces)
-                _check_pieces(chop, model.shape)
+                _check_pieces(chop)
                 built = time.perf_counter()
-                files = export.write_pieces(chop, staging)
+                files = export.write_pieces(chop, staging, mesh_step=args.step)
                 doc_name = export.file_stem(model.label) + ".FCStd"
                 doc.saveAs(os.path.join(staging, doc_name))
                 exported = time.perf_counter()
@@ -223,18 +236,18 @@ def chop_command(args, say):
     return EXIT_OK
 
 
-def _check_pieces(chop, source):
+def _check_pieces(chop):
     """Refuse to write pieces that are not what we promise: valid, fitting, conserving volume."""
     from .cad.document import pieces_of
+    from .cad.export import piece_valid, piece_volume, source_volume
     pieces = pieces_of(chop)
-    bad = [p.Label for p in pieces if not p.Shape.isValid()]
+    bad = [p.Label for p in pieces if not piece_valid(p)]
     if bad:
-        raise RuntimeError(f"invalid B-rep for {', '.join(bad)}")
+        raise RuntimeError(f"{', '.join(bad)} is not a valid closed solid")
     too_big = [p.Label for p in pieces if not p.FitsPrinter]
     if too_big:
-        raise RuntimeError(f"{', '.join(too_big)} does not fit the printer as a B-rep")
-    from .cad.shapes import precise_volume
-    total, expected = sum(precise_volume(p.Shape) for p in pieces), precise_volume(source)
+        raise RuntimeError(f"{', '.join(too_big)} does not fit the printer")
+    total, (expected, _) = sum(piece_volume(p) for p in pieces), source_volume(chop)
     if abs(total - expected) > VOLUME_TOLERANCE * expected:
         raise RuntimeError(f"pieces hold {total:.1f} mm³ but the input {expected:.1f} mm³")
 

@@ -164,9 +164,12 @@ def test_mesh_with_an_inner_void_becomes_a_hollow_solid(App, tmp_path):
     path = str(tmp_path / "hollow.stl")
     trimesh.util.concatenate([outer, inner]).export(path)
     model = inputs.load(path)
-    assert len(model.shape.Solids) == 1
-    assert model.shape.Volume == pytest.approx(100 ** 3 - 50 ** 3, rel=1e-9)
-    assert not model.warnings
+    assert model.mesh.volume == pytest.approx(100 ** 3 - 50 ** 3, rel=1e-9)
+    assert not model.warnings          # one body with a void, nothing repaired
+    from ChopperWorkbench.cad import shapes
+    solid = shapes.solid_from_mesh(model.mesh)     # the --step path for mesh pieces
+    assert len(solid.Solids) == 1 and solid.isValid()
+    assert solid.Volume == pytest.approx(100 ** 3 - 50 ** 3, rel=1e-9)
 
 
 def test_flat_mesh_without_volume_is_refused(tmp_path, App):
@@ -175,7 +178,7 @@ def test_flat_mesh_without_volume_is_refused(tmp_path, App):
     sheet = trimesh.creation.box((100, 100, 1e-9))
     path = str(tmp_path / "flat.stl")
     sheet.export(path)
-    with pytest.raises(shapes.ShapeError, match="volume|not closed"):
+    with pytest.raises(shapes.ShapeError, match="volume|not closed|flat"):
         inputs.load(path)
 
 

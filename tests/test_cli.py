@@ -19,26 +19,37 @@ def chopper(*args, cwd=None):
 
 
 def read_back(out, App, printer):
-    """Check the output folder independently of the run: every STEP reads back as a valid solid
+    """Check the output folder independently of the run: every piece reads back, as a valid
+    solid from its STEP (CAD input) or as a watertight mesh from its STL and 3MF (mesh input),
     that fits the printer in its reported rotation; returns the report."""
     import Part
+    import trimesh
+    from ChopperWorkbench.cad import shapes
+    from ChopperWorkbench.core import meshcut
     with open(os.path.join(out, "report.json")) as f:
         report = json.load(f)
     assert report["schema"] == "chopper-report/1"
     assert report["printer_mm"] == list(printer)
     total = 0.0
-    from ChopperWorkbench.cad import shapes
     for piece in report["pieces"]:
-        assert piece["fits"] is True
-        shape = Part.Shape()
-        shape.read(os.path.join(out, piece["step"]))
-        assert shape.Solids and shape.isValid()
-        vertices, _ = shapes.tessellate(shape, 0.02)
+        assert piece["fits"] is True and piece["valid"] is True
+        if piece["step"]:
+            shape = Part.Shape()
+            shape.read(os.path.join(out, piece["step"]))
+            assert shape.Solids and shape.isValid()
+            vertices, _ = shapes.tessellate(shape, 0.02)
+            volume = shapes.precise_volume(shape)
+        else:
+            mesh = trimesh.load(os.path.join(out, piece["stl"]), force="mesh")
+            assert mesh.is_watertight
+            (again,) = meshcut.read_3mf(os.path.join(out, piece["3mf"])).values()
+            assert again.volume == pytest.approx(mesh.volume, rel=1e-6)
+            vertices, volume = mesh.vertices, mesh.volume
         turned = vertices @ np.array(piece["print_rotation"]).T
         extents = turned.max(axis=0) - turned.min(axis=0)
         assert np.all(extents <= np.array(printer) + 1e-3), (piece["name"], extents)
         assert os.path.getsize(os.path.join(out, piece["stl"])) > 84
-        total += shapes.precise_volume(shape)
+        total += volume
     assert total == pytest.approx(report["input"]["volume_mm3"], rel=1e-4)
     assert len(report["cuts"]) == len(report["pieces"]) - 1
     assert set(report["timings_s"]) >= {"search", "cad", "export", "total"}
@@ -60,9 +71,14 @@ def test_corpus_case_chops_into_fitting_valid_pieces(name, tmp_path, App):
     # the document reopens with working proxies and the same pieces
     doc = App.openDocument(str(out / report["document"]))
     try:
-        pieces = [o for o in doc.Objects if o.TypeId == "Part::FeaturePython"
-                  and type(o.Proxy).__name__ == "Piece"]
+        kind = "Mesh" if name.endswith(".stl") else "Part"
+        pieces = [o for o in doc.Objects if o.TypeId == f"{kind}::FeaturePython"
+                  and type(o.Proxy).__name__ in ("Piece", "MeshPiece")]
         assert len(pieces) == len(report["pieces"])
+        for piece in pieces:
+            piece.touch()
+        doc.recompute()
+        assert all(p.FitsPrinter and "Invalid" not in p.State for p in pieces)
     finally:
         App.closeDocument(doc.Name)
 
@@ -118,7 +134,7 @@ endsolid open
     (lambda d: d / "missing.step", "200x200x200", "not found"),
     (lambda d: _write(d / "model.xyz", "1 2 3"), "200x200x200", "unknown input type"),
     (lambda d: _write(d / "empty.step", ""), "200x200x200", "is empty"),
-    (lambda d: _write(d / "open.stl", OPEN_STL), "200x200x200", "not closed"),
+    (lambda d: _write(d / "open.stl", OPEN_STL), "200x200x200", "flat sheet"),
     (lambda d: _write(d / "junk.step", "ISO-10303-21;\nthis is not step\n"), "200x200x200",
      "could not read"),
     (lambda d: corpus_case("moon_wrench.stl")["path"], "200x0x200", "more than 0 mm"),
@@ -132,6 +148,22 @@ def test_bad_input_gives_one_line_exit_2_and_no_output(make_input, printer, mess
     assert "Traceback" not in stderr and len(stderr.strip().splitlines()) == 1
     assert not out.exists()
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out")]   # no staging left
+
+
+def test_open_mesh_is_repaired_with_a_warning(tmp_path, App):
+    import trimesh
+    box = trimesh.creation.box((300, 50, 50))
+    open_box = trimesh.Trimesh(box.vertices, box.faces[:-1])      # one triangle missing
+    path = tmp_path / "open_box.stl"
+    open_box.export(str(path))
+    before = path.read_bytes()
+    code, _, stderr = chopper(path, "--printer", "200x200x200", "--out", tmp_path / "o",
+                              "--quiet")
+    assert code == 0, stderr
+    assert "repaired" in stderr and "filled 1 hole" in stderr
+    report = read_back(tmp_path / "o", App, (200.0, 200.0, 200.0))
+    assert report["input"]["volume_mm3"] == pytest.approx(300 * 50 * 50, rel=1e-9)
+    assert path.read_bytes() == before                       # the input file is untouched
 
 
 def test_step_with_no_solid_is_refused(tmp_path, App):

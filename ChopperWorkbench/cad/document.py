@@ -20,12 +20,28 @@ class ChopError(RuntimeError):
     """The chop could not be completed; the message says why."""
 
 
+def is_mesh_object(obj):
+    return obj.isDerivedFrom("Mesh::Feature")
+
+
 def source_solid(obj):
     """The solid(s) of a document object that can be chopped, or ShapeError saying why not."""
     shape = getattr(obj, "Shape", None)
     if shape is None or shape.isNull():
         raise shapes.ShapeError(f"'{obj.Label}' has no shape to chop; select a solid")
     return shapes.validated_solid(shape, f"'{obj.Label}'")
+
+
+def source_mesh(obj):
+    """The closed mesh of a Mesh feature, repaired if it must be (the feature is not changed)."""
+    from ..core import meshcut
+    from . import meshes
+    try:
+        repaired, changes = meshcut.repair(meshes.to_trimesh(obj.Mesh))
+        mesh = prepare_mesh(repaired.vertices, repaired.faces)
+    except ValueError as error:
+        raise shapes.ShapeError(f"'{obj.Label}': {error}") from None
+    return mesh, changes
 
 
 def plan_for(shape, settings, progress=None, should_stop=None, avoid=(), prefer=()):
@@ -42,6 +58,16 @@ def plan_for(shape, settings, progress=None, should_stop=None, avoid=(), prefer=
     searched = dataclasses.replace(settings, printer=printer, face_penalty=marks)
     plan = search(mesh, searched, progress, should_stop)
     return plan, {"triangles": int(len(mesh.faces)), "deflection_mm": deflection}
+
+
+def plan_for_mesh(mesh, settings, progress=None, should_stop=None):
+    """Run the search on a closed mesh as it is: its pieces are cut from the same triangles, so
+    the printer needs no margin beyond round-off."""
+    margin = 1e-6 * float(np.linalg.norm(mesh.extents))
+    searched = dataclasses.replace(settings,
+                                   printer=tuple(np.asarray(settings.printer, float) - margin))
+    plan = search(mesh, searched, progress, should_stop)
+    return plan, {"triangles": int(len(mesh.faces)), "deflection_mm": 0.0}
 
 
 def seam_marks(shape, face_of, avoid, prefer):
@@ -77,7 +103,9 @@ def build(doc, source_obj, plan, settings, avoid=(), prefer=()):
         chop.AvoidSeams = [(source_obj, list(avoid))] if avoid else []
         chop.PreferSeams = [(source_obj, list(prefer))] if prefer else []
         chop.Plan = json.dumps(plan.to_dict())
-        size = 1.2 * source_obj.Shape.BoundBox.DiagonalLength
+        is_mesh = is_mesh_object(source_obj)
+        box = source_obj.Mesh.BoundBox if is_mesh else source_obj.Shape.BoundBox
+        size = 1.2 * box.DiagonalLength
         planes = []
         for k, cut in enumerate(plan.cuts):
             plane = _add(doc, added, "Part::FeaturePython", "CutPlane", features.CutPlane)
@@ -87,7 +115,9 @@ def build(doc, source_obj, plan, settings, avoid=(), prefer=()):
             plane.Placement = App.Placement(n * cut.offset, App.Rotation(features.Z, n))
             planes.append(plane)
         for number, leaf in enumerate(plan.leaves, 1):
-            piece = _add(doc, added, "Part::FeaturePython", "Piece", features.Piece)
+            piece = (_add(doc, added, "Mesh::FeaturePython", "Piece", features.MeshPiece)
+                     if is_mesh else
+                     _add(doc, added, "Part::FeaturePython", "Piece", features.Piece))
             piece.Label = f"Piece {number}"
             path = plan.path(leaf)
             piece.Chop = chop
@@ -121,14 +151,32 @@ def chop_selected(doc, source_obj, settings=None, progress=None, should_stop=Non
     """Chop a document object with the given (default: 200 mm cube printer) settings. Returns the
     Chop; the source object is hidden in the GUI, never modified."""
     settings = settings or SearchSettings(printer=(200.0, 200.0, 200.0))
-    shape = source_solid(source_obj)
     started = time.perf_counter()
-    plan, _ = plan_for(shape, settings, progress, should_stop)
-    chop = build(doc, source_obj, plan, settings)
+    repaired = None
+    if is_mesh_object(source_obj):
+        mesh, changes = source_mesh(source_obj)
+        plan, _ = plan_for_mesh(mesh, settings, progress, should_stop)
+        if changes:  # the pieces are cut from a repaired copy; the user's mesh stays as it was
+            from . import meshes
+            App.Console.PrintWarning(f"Chopper: '{source_obj.Label}' repaired: "
+                                     + "; ".join(changes) + "\n")
+            repaired = doc.addObject("Mesh::Feature", "Repaired")
+            repaired.Label = f"{source_obj.Label} (repaired)"
+            repaired.Mesh = meshes.to_freecad(mesh)
+    else:
+        plan, _ = plan_for(source_solid(source_obj), settings, progress, should_stop)
+    try:
+        chop = build(doc, repaired or source_obj, plan, settings)
+    except BaseException:
+        if repaired is not None:
+            doc.removeObject(repaired.Name)
+        raise
     App.Console.PrintMessage(f"Chopper: {len(plan.leaves)} pieces in "
                              f"{time.perf_counter() - started:.1f} s\n")
     if App.GuiUp:
-        source_obj.ViewObject.Visibility = False
+        for obj in (source_obj, repaired):
+            if obj is not None:
+                obj.ViewObject.Visibility = False
     return chop
 
 

@@ -59,36 +59,64 @@ def file_stem(label):
     return re.sub(r"[^A-Za-z0-9._-]+", "_", label).strip("_") or "piece"
 
 
-def write_pieces(chop, folder):
-    """One .step and one .stl per piece. Returns [{name, step, stl}] in piece order."""
+def write_pieces(chop, folder, mesh_step=False):
+    """The files of each piece: .step and .stl for a solid piece; .stl and .3mf for a mesh piece
+    (and .step when ``mesh_step``: a solid with one face per triangle). Returns
+    [{name, step, stl, 3mf}] in piece order, None for a file not written."""
+    from ..core import meshcut
+    from . import meshes
     written = []
     for piece in pieces_of(chop):
         stem = file_stem(piece.Label)
-        step, stl = stem + ".step", stem + ".stl"
-        Import.export([piece], os.path.join(folder, step))
-        mesh = MeshPart.meshFromShape(Shape=piece.Shape, LinearDeflection=STL_DEFLECTION_MM,
-                                      AngularDeflection=0.2, Relative=False)
-        mesh.write(os.path.join(folder, stl))
-        written.append({"name": piece.Label, "step": step, "stl": stl})
+        files = {"name": piece.Label, "step": None, "stl": stem + ".stl", "3mf": None}
+        if isinstance(piece.Proxy, features.MeshPiece):
+            mesh = meshes.to_trimesh(piece.Mesh)
+            meshcut.write_stl(os.path.join(folder, files["stl"]), mesh)
+            files["3mf"] = stem + ".3mf"
+            meshcut.write_3mf(os.path.join(folder, files["3mf"]), {piece.Label: mesh})
+            if mesh_step:
+                files["step"] = stem + ".step"
+                shapes.solid_from_mesh(mesh).exportStep(os.path.join(folder, files["step"]))
+        else:
+            files["step"] = stem + ".step"
+            Import.export([piece], os.path.join(folder, files["step"]))
+            mesh = MeshPart.meshFromShape(Shape=piece.Shape, LinearDeflection=STL_DEFLECTION_MM,
+                                          AngularDeflection=0.2, Relative=False)
+            mesh.write(os.path.join(folder, files["stl"]))
+        written.append(files)
     return written
+
+
+def piece_volume(piece):
+    """Volume (mm³) of a piece: integrated on a fine tessellation (solid), or of its mesh."""
+    if isinstance(piece.Proxy, features.MeshPiece):
+        from . import meshes
+        return float(meshes.to_trimesh(piece.Mesh).volume)
+    return shapes.precise_volume(piece.Shape)
+
+
+def source_volume(chop):
+    source = chop.Source
+    if source.isDerivedFrom("Mesh::Feature"):
+        from . import meshes
+        return float(meshes.to_trimesh(source.Mesh).volume), source.Mesh.BoundBox
+    return shapes.precise_volume(source.Shape), source.Shape.BoundBox
 
 
 def report(chop, input_path, files, timings, extra=None):
     """The report.json dictionary (schema chopper-report/1) for a recomputed chop."""
-    source = chop.Source.Shape
-    box = source.BoundBox
+    volume, box = source_volume(chop)
     plan = features.plan_of(chop)
     pieces = []
     by_name = {f["name"]: f for f in files}
     for piece in pieces_of(chop):
         extents = piece.PrintExtents
         pieces.append({**by_name.get(piece.Label, {"name": piece.Label}),
-                       "volume_mm3": shapes.precise_volume(piece.Shape),
-                       "occ_volume_mm3": piece.Shape.Volume,
+                       "volume_mm3": piece_volume(piece),
                        "print_rotation": features.Piece.print_rotation(piece).tolist(),
                        "print_extents_mm": [extents.x, extents.y, extents.z],
                        "fits": bool(piece.FitsPrinter),
-                       "valid": bool(piece.Shape.isValid())})
+                       "valid": piece_valid(piece)})
     cuts = []
     for plane in sorted((o for o in chop.InList if isinstance(getattr(o, "Proxy", None),
                                                              features.CutPlane)),
@@ -97,8 +125,7 @@ def report(chop, input_path, files, timings, extra=None):
         cuts.append({"name": plane.Label, "normal": list(normal), "offset_mm": offset,
                      "piece": plane.Splits})
     return {"schema": REPORT_SCHEMA,
-            "input": {"path": os.path.abspath(input_path),
-                      "volume_mm3": shapes.precise_volume(source), "occ_volume_mm3": source.Volume,
+            "input": {"path": os.path.abspath(input_path), "volume_mm3": volume,
                       "bbox_mm": [box.XLength, box.YLength, box.ZLength]},
             "printer_mm": features.Chop.printer(chop).tolist(),
             "pieces": pieces,
@@ -106,6 +133,15 @@ def report(chop, input_path, files, timings, extra=None):
             "objective": {k: (None if v != v else v) for k, v in plan.objective.items()},
             "timings_s": timings,
             **(extra or {})}
+
+
+def piece_valid(piece):
+    """A solid piece is a valid closed B-rep; a mesh piece a watertight mesh."""
+    if isinstance(piece.Proxy, features.MeshPiece):
+        from . import meshes
+        return bool(meshes.to_trimesh(piece.Mesh).is_watertight)
+    return bool(piece.Shape.isValid() and piece.Shape.Solids
+                and all(s.isClosed() for s in piece.Shape.Solids))
 
 
 def freecad_version():

@@ -116,7 +116,7 @@ class CutPlane(Proxy):
 
 
 class Piece(Proxy):
-    """One printable part: the Chop's source intersected with its BSP cell."""
+    """One printable part: the Chop's source solid intersected with its BSP cell (OCC)."""
     TYPE = "Chopper::Piece"
     PROPERTIES = (
         ("App::PropertyLink", "Chop", "Piece", "The chop this piece belongs to", None, 1),
@@ -129,13 +129,24 @@ class Piece(Proxy):
     )
 
     def execute(self, obj):
+        shape = shapes.cut_piece(obj.Chop.Source.Shape, self.steps(obj))
+        obj.Shape = shape
+        self.set_pose(obj, shapes.print_pose(shape, Chop.printer(obj.Chop), self.known_frames(obj)))
+
+    @staticmethod
+    def steps(obj):
+        """[(normal, offset, side)] of the piece's cell, from its cut planes as they are now."""
         if len(obj.Cuts) != len(obj.Sides):
             raise shapes.ShapeError(f"{obj.Label}: Cuts and Sides differ in length")
-        steps = [(*CutPlane.plane(cut), side) for cut, side in zip(obj.Cuts, obj.Sides)]
-        shape = shapes.cut_piece(obj.Chop.Source.Shape, steps)
-        known = [np.reshape(obj.SearchFrame, (3, 3))] if len(obj.SearchFrame) == 9 else []
-        rotation, extents, fits = shapes.print_pose(shape, Chop.printer(obj.Chop), known)
-        obj.Shape = shape
+        return [(*CutPlane.plane(cut), side) for cut, side in zip(obj.Cuts, obj.Sides)]
+
+    @staticmethod
+    def known_frames(obj):
+        return [np.reshape(obj.SearchFrame, (3, 3))] if len(obj.SearchFrame) == 9 else []
+
+    @staticmethod
+    def set_pose(obj, pose):
+        rotation, extents, fits = pose
         obj.FitsPrinter = fits
         obj.PrintExtents = App.Vector(*extents)
         obj.PrintRotation = App.Rotation(shapes.to_matrix(rotation))
@@ -145,6 +156,20 @@ class Piece(Proxy):
         """PrintRotation as a (3, 3) array."""
         m = obj.PrintRotation.toMatrix()
         return np.array([[m.A11, m.A12, m.A13], [m.A21, m.A22, m.A23], [m.A31, m.A32, m.A33]])
+
+
+class MeshPiece(Piece):
+    """A piece of a mesh source (Mesh::FeaturePython): the source mesh cut by its cell with exact
+    mesh booleans (manifold3d), never through a B-rep."""
+    TYPE = "Chopper::MeshPiece"
+
+    def execute(self, obj):
+        from ..core import meshcut, obb
+        from . import meshes
+        piece = meshcut.cut_cell(meshes.to_trimesh(obj.Chop.Source.Mesh), self.steps(obj))
+        obj.Mesh = meshes.to_freecad(piece)
+        self.set_pose(obj, obb.print_pose(piece.vertices, Chop.printer(obj.Chop),
+                                          self.known_frames(obj)))
 
 
 def plan_of(chop):

@@ -3,6 +3,8 @@
 import os
 from dataclasses import dataclass, field
 
+import numpy as np
+
 import FreeCAD as App
 import Part
 
@@ -11,15 +13,24 @@ from . import shapes
 
 CAD_SUFFIXES = (".step", ".stp", ".brep", ".brp")
 DOCUMENT_SUFFIXES = (".fcstd",)
-MESH_SUFFIXES = (".stl", ".obj", ".ply")
+MESH_SUFFIXES = (".stl", ".obj", ".ply", ".3mf")
 SUFFIXES = CAD_SUFFIXES + DOCUMENT_SUFFIXES + MESH_SUFFIXES
 
 
 @dataclass
 class Model:
-    shape: object                 # Part.Shape: a valid solid (or compound of solids) in mm
+    """A loaded model: a B-rep ``shape`` (CAD input) or a closed ``mesh`` (mesh input)."""
     label: str                    # a name for the source object
     warnings: list = field(default_factory=list)
+    shape: object = None          # Part.Shape: a valid solid (or compound of solids) in mm
+    mesh: object = None           # trimesh.Trimesh: closed, outward, mm
+
+    def size(self):
+        """(x, y, z) extents and volume, mm and mm³."""
+        if self.mesh is not None:
+            return tuple(self.mesh.extents), float(self.mesh.volume)
+        box = self.shape.BoundBox
+        return (box.XLength, box.YLength, box.ZLength), float(self.shape.Volume)
 
 
 def load(path, scale=1.0, object_label=None):
@@ -38,15 +49,14 @@ def load(path, scale=1.0, object_label=None):
     label = os.path.splitext(os.path.basename(path))[0]
     warnings = []
     if suffix in MESH_SUFFIXES:
-        shape = _read_mesh(path, scale, warnings)
-    else:
-        shape = _read_document(path, object_label, warnings) if suffix in DOCUMENT_SUFFIXES \
-            else _read_cad(path)
-        shape = _pick_solid(shape, path, warnings)
-        if scale != 1.0:
-            shape = shape.copy()
-            shape.scale(scale)
-    return Model(shapes.validated_solid(shape, path), label, warnings)
+        return Model(label, warnings, mesh=_read_mesh(path, scale, warnings))
+    shape = _read_document(path, object_label, warnings) if suffix in DOCUMENT_SUFFIXES \
+        else _read_cad(path)
+    shape = _pick_solid(shape, path, warnings)
+    if scale != 1.0:
+        shape = shape.copy()
+        shape.scale(scale)
+    return Model(label, warnings, shape=shapes.validated_solid(shape, path))
 
 
 def _read_cad(path):
@@ -100,19 +110,31 @@ def _pick_solid(shape, path, warnings):
 
 
 def _read_mesh(path, scale, warnings):
+    """The closed mesh in ``path``, scaled; repaired where that can be done honestly (holes
+    filled, normals fixed, duplicates dropped), with a warning saying what was changed."""
     import trimesh
+    from ..core import meshcut
     try:
-        mesh = trimesh.load(path, force="mesh")
+        if path.lower().endswith(".3mf"):
+            loaded = trimesh.util.concatenate(list(meshcut.read_3mf(path).values()))
+        else:
+            loaded = trimesh.load(path, force="mesh")
     except Exception as error:
         raise shapes.ShapeError(f"could not read {path} as a mesh ({error})") from None
-    if not hasattr(mesh, "faces") or len(mesh.faces) == 0:
+    if not hasattr(loaded, "faces") or len(loaded.faces) == 0:
         raise shapes.ShapeError(f"{path} holds no triangles")
+    vertices = np.asarray(loaded.vertices, float) * scale
+    if not np.isfinite(vertices).all():
+        raise shapes.ShapeError(f"{path} has NaN or infinite coordinates; re-export it")
     try:
-        mesh = prepare_mesh(mesh.vertices * scale, mesh.faces)
+        repaired, changes = meshcut.repair(trimesh.Trimesh(vertices, loaded.faces, process=False))
+        mesh = prepare_mesh(repaired.vertices, repaired.faces)
     except ValueError as error:
         raise shapes.ShapeError(f"{path}: {error}") from None
-    shape = shapes.solid_from_mesh(mesh)
-    if len(shape.Solids) > 1:
-        warnings.append(f"{path} holds {len(shape.Solids)} separate bodies; they are chopped "
-                        "together as one model")
-    return shape
+    if changes:
+        warnings.append(f"{path} was repaired: " + "; ".join(changes))
+    bodies = sum(1 for body in mesh.split(only_watertight=False) if body.volume > 0)
+    if bodies > 1:
+        warnings.append(f"{path} holds {bodies} separate bodies; they are chopped together as "
+                        "one model")
+    return mesh

@@ -135,21 +135,8 @@ def to_matrix(rotation, translation=(0.0, 0.0, 0.0)):
 
 
 def print_pose(shape, printer, known_frames=()):
-    """How the piece goes on the printer's bed. Tries the minimum box of the piece's tessellation
-    and any frames the search found; returns (rotation (3, 3), extents (3,), fits) for the first
-    that fits, else for the one needing the fewest printer volumes."""
+    """How the piece goes on the printer's bed (see core.obb.print_pose): frames are chosen on
+    its tessellation, extents measured on the B-rep."""
     vertices, _ = tessellate(shape, search_deflection(shape))
-    best = None
-    for frame in (*known_frames, obb.minimum_obb_frame(vertices)):
-        frame = np.asarray(frame, float)
-        extents, _ = obb.extents_in_frame(vertices, frame)
-        _, permutation = obb.theta(extents, printer)
-        rotation = obb.print_rotation(frame, int(permutation))
-        real = rotated_extents(shape, rotation)
-        fits = bool(np.all(real <= np.asarray(printer) + 1e-6))
-        key = (not fits, float(np.prod(np.maximum(real / printer, 1.0))))
-        if best is None or key < best[0]:
-            best = (key, rotation, real, fits)
-        if fits:
-            break
-    return best[1], best[2], best[3]
+    return obb.print_pose(vertices, printer, known_frames,
+                          measure=lambda rotation: rotated_extents(shape, rotation))

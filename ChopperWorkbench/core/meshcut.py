@@ -436,6 +436,23 @@ def cut_pieces(mesh, plan):
     return pieces
 
 
+def cut_cell(mesh, steps):
+    """The closed piece of the closed ``mesh`` inside one BSP cell, steps = [(normal, offset,
+    side)] with side −1 for n·x ≤ offset (what a Piece feature recomputes from its planes).
+    Raises RuntimeError when nothing, or no closed solid, is left."""
+    solid = to_manifold(mesh)
+    for normal, offset, side in steps:
+        normal = side * np.asarray(normal, float)
+        length = np.linalg.norm(normal)
+        solid = solid.trim_by_plane(normal / length, side * offset / length)  # keeps n·x ≥ d
+    piece = from_manifold(solid)
+    if piece.is_empty or not piece.volume > 0:
+        raise RuntimeError("the cut planes leave nothing of this piece; move or delete a plane")
+    if not piece.is_watertight:
+        raise RuntimeError("the piece came out open after cutting")
+    return piece
+
+
 # ---------------------------------------------------------------------------------------------
 # Files
 

@@ -74,3 +74,30 @@ def print_rotation(frame, permutation_index):
     if np.linalg.det(rotation) < 0:  # keep it a rotation, not a mirror: flipping one axis is free
         rotation[2] = -rotation[2]
     return rotation
+
+
+def print_pose(vertices, printer, known_frames=(), measure=None):
+    """How a piece goes on the printer's bed: tries the known frames (the search's), then the
+    minimum box of the vertices (n, 3); ``measure(rotation)`` gives the real object's extents
+    there (default: the vertices' own). Returns (rotation (3, 3), extents (3,), fits) for the
+    first frame that fits, else for the one needing the fewest printer volumes."""
+    printer = np.asarray(printer, float)
+    vertices = np.asarray(vertices, float)
+    best = None
+    for frame in (*known_frames, minimum_obb_frame(vertices)):
+        frame = np.asarray(frame, float)
+        extents, _ = extents_in_frame(vertices, frame)
+        _, permutation = theta(extents, printer)
+        rotation = print_rotation(frame, int(permutation))
+        if measure is None:
+            turned = vertices @ rotation.T
+            real = turned.max(axis=0) - turned.min(axis=0)
+        else:
+            real = np.asarray(measure(rotation), float)
+        fits = bool(np.all(real <= printer + 1e-6))
+        key = (not fits, float(np.prod(np.maximum(real / printer, 1.0))))
+        if best is None or key < best[0]:
+            best = (key, rotation, real, fits)
+        if fits:
+            break
+    return best[1], best[2], best[3]
