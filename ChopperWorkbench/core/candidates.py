@@ -75,6 +75,22 @@ def _crossings(lo, hi, offsets):
     return element, j
 
 
+def _group_extrema(group, values, count):
+    """Per-group minimum and maximum of values (k, ...) with group (k,) in [0, count): (count,
+    ...) each, ±inf for empty groups. A stable sort of small integers is a radix sort, so this
+    is linear, unlike ufunc.at."""
+    shape = (count,) + values.shape[1:]
+    low, high = np.full(shape, np.inf), np.full(shape, -np.inf)
+    if not len(group):
+        return low, high
+    order = np.argsort(group.astype(np.int16 if count < 32768 else np.int64), kind="stable")
+    group, values = group[order], values[order]
+    starts = np.flatnonzero(np.r_[True, group[1:] != group[:-1]])
+    low[group[starts]] = np.minimum.reduceat(values, starts, axis=0)
+    high[group[starts]] = np.maximum.reduceat(values, starts, axis=0)
+    return low, high
+
+
 def _det(a, b, c):
     return np.einsum("ij,ij->i", a, np.cross(b, c))
 
@@ -89,16 +105,27 @@ class Seams:
     end_edge: np.ndarray    # (k,)
 
 
-def _volumes_and_seams(mesh, face_penalty, normal, heights, offsets):
+def _triangle_terms(part):
+    """det(a, b, c) (F,) and (b − a) × (c − a) (F, 3) of every triangle of the part: the same
+    for every normal, so computed once per part."""
+    cached = getattr(part, "_triangle_terms", None)
+    if cached is None:
+        mesh = part.arrays()
+        a, b, c = (mesh.vertices[mesh.faces[:, i]] for i in range(3))
+        cached = part._triangle_terms = (_det(a, b, c), np.cross(b - a, c - a))
+    return cached
+
+
+def _volumes_and_seams(part, normal, heights, offsets):
     """Volume under each plane n·x = offsets[j], (m,), the penalty-weighted length of the
     plane's intersection with the surface, (m,), and its segments (Seams)."""
+    mesh, face_penalty = part.arrays(), part.face_penalty
     vertices, faces = mesh.vertices, mesh.faces
-    a, b, c = (vertices[faces[:, i]] for i in range(3))
     face_h = heights[faces]                                    # (F, 3)
     top, bottom = face_h.max(axis=1), face_h.min(axis=1)
     # Whole triangles: det(a-o, b-o, c-o) = det(a, b, c) - o·((b-a)×(c-a)), o = d n.
-    det0 = _det(a, b, c)
-    n_dot_area = np.cross(b - a, c - a) @ normal
+    det0, area_normals = _triangle_terms(part)
+    n_dot_area = area_normals @ normal
     order = np.argsort(top)
     cum_det = np.concatenate([[0.0], np.cumsum(det0[order])])
     cum_area = np.concatenate([[0.0], np.cumsum(n_dot_area[order])])
@@ -160,8 +187,7 @@ def _half_extents(vertices, edges, heights, offsets, frames):
         section = projected[e0] + t[:, None, None] * (projected[e1] - projected[e0])
         section_lo = np.full(below_lo.shape, np.inf)
         section_hi = np.full(below_hi.shape, -np.inf)
-        np.minimum.at(section_lo, j, section)
-        np.maximum.at(section_hi, j, section)
+        section_lo, section_hi = _group_extrema(j, section, len(offsets))
         below_lo, above_lo = np.minimum(below_lo, section_lo), np.minimum(above_lo, section_lo)
         below_hi, above_hi = np.maximum(below_hi, section_hi), np.maximum(above_hi, section_hi)
     extents = np.stack([below_hi - below_lo, above_hi - above_lo])
@@ -225,7 +251,7 @@ def _sections(part, normal, offsets, segments, settings):
     needed = radius + settings.min_wall
     axes = plane_axes(normal)
     m = len(offsets)
-    flat = part.mesh.vertices @ axes.T
+    flat = part.arrays().vertices @ axes.T
     low, high = flat.min(axis=0), flat.max(axis=0)
     width = float(np.max(high - low))
     # Connector sites need the fine grid; symmetry and structure only a sampling of the plane.
@@ -238,10 +264,7 @@ def _sections(part, normal, offsets, segments, settings):
     # Only grid points within each section's own box are looked up in the distance field.
     ends = np.vstack([segments.start, segments.end]) @ axes.T
     which = np.concatenate([segments.index, segments.index])
-    box_lo = np.full((m, 2), np.inf)
-    box_hi = np.full((m, 2), -np.inf)
-    np.minimum.at(box_lo, which, ends)
-    np.maximum.at(box_hi, which, ends)
+    box_lo, box_hi = _group_extrema(which, ends, m)
     in_u = (u[None, :] >= box_lo[:, :1]) & (u[None, :] <= box_hi[:, :1])      # (m, nu)
     in_v = (v[None, :] >= box_lo[:, 1:]) & (v[None, :] <= box_hi[:, 1:])      # (m, nv)
     candidate = in_u[:, :, None] & in_v[:, None, :]                           # (m, nu, nv)
@@ -300,20 +323,21 @@ def _fragile(part, normal, offsets, settings):
     between that surface and the plane is thinner than τ. Surface points are sampled densely,
     not only at vertices: a large flat face has few vertices but can be sliced anywhere."""
     mesh = part.mesh
+    arrays = part.arrays()
     points, point_normals = part.surface_samples()
     heights = points @ normal
     along = point_normals @ normal
-    vertex_h = mesh.vertices @ normal
-    edge_h = vertex_h[mesh.edges]
+    vertex_h = arrays.vertices @ normal
+    edge_h = vertex_h[arrays.edges]
     higher = np.zeros(len(vertex_h), bool)
     lower = np.zeros(len(vertex_h), bool)
-    np.logical_or.at(higher, mesh.edges[:, 0], edge_h[:, 1] > edge_h[:, 0])
-    np.logical_or.at(lower, mesh.edges[:, 0], edge_h[:, 1] < edge_h[:, 0])
+    higher[arrays.edges[edge_h[:, 1] > edge_h[:, 0], 0]] = True   # has a higher neighbour
+    lower[arrays.edges[edge_h[:, 1] < edge_h[:, 0], 0]] = True
     fragile = np.zeros(len(offsets), bool)
     for sign, facing, extreme in ((1, along > settings.fragility_normal, ~higher),
                                   (-1, along < -settings.fragility_normal, ~lower)):
         # sign +1: the surface faces +n, the material (and the plane that thins it) lies below.
-        origins = np.vstack([points[facing], mesh.vertices[extreme]])
+        origins = np.vstack([points[facing], arrays.vertices[extreme]])
         if not len(origins):
             continue
         if len(origins) > settings.fragility_rays:
@@ -325,9 +349,8 @@ def _fragile(part, normal, offsets, settings):
         lo, hi = (h - depth, h) if sign > 0 else (h, h + depth)
         first = np.searchsorted(offsets, lo, side="right")
         last = np.searchsorted(offsets, hi, side="left")
-        marks = np.zeros(len(offsets) + 1, int)
-        np.add.at(marks, first, 1)
-        np.add.at(marks, last, -1)
+        marks = (np.bincount(first, minlength=len(offsets) + 1)
+                 - np.bincount(last, minlength=len(offsets) + 1))
         fragile |= np.cumsum(marks)[:-1] > 0
     return fragile
 
@@ -336,17 +359,17 @@ def evaluate_normal(part, normal, settings):
     """Measure every cut of ``part`` along ``normal``. ``settings`` is the search's Problem
     (spacing, printer, and the fields the enabled objectives need). Returns a CandidateBatch, or
     None when no plane along this normal passes through the part."""
-    mesh = part.mesh
-    vertices, faces = mesh.vertices, mesh.faces
+    mesh = part.arrays()
+    vertices = mesh.vertices
     normal = np.asarray(normal, float)
     heights = vertices @ normal
     offsets = offsets_along(heights, settings.plane_spacing)
     if len(offsets) == 0:
         return None
-    below, seam, segments = _volumes_and_seams(mesh, part.face_penalty, normal, heights, offsets)
+    below, seam, segments = _volumes_and_seams(part, normal, heights, offsets)
     volume = np.stack([below, part.volume - below])
     # Two frames: the parent's box (a child often keeps it) and one aligned with the cut.
-    frames = np.stack([part.frame, obb.frame_with_axis(normal, _hull_points(mesh))])
+    frames = np.stack([part.frame, obb.frame_with_axis(normal, mesh.hull)])
     extents = _half_extents(vertices, mesh.edges_unique, heights, offsets, frames)
     thetas, _ = obb.theta(extents, settings.printer)           # (2, m, f)
     best_frame = thetas.argmin(axis=-1)
@@ -357,10 +380,3 @@ def evaluate_normal(part, normal, settings):
     if settings.needs_fragility:
         batch.fragile = _fragile(part, normal, offsets, settings)
     return batch
-
-
-def _hull_points(mesh):
-    try:
-        return mesh.convex_hull.vertices
-    except Exception:
-        return mesh.vertices

@@ -9,6 +9,17 @@ from . import obb
 
 
 @dataclass
+class MeshArrays:
+    vertices: np.ndarray            # (V, 3)
+    faces: np.ndarray               # (F, 3)
+    edges_unique: np.ndarray        # (E, 2)
+    faces_unique_edges: np.ndarray  # (F, 3) edge i of a face joins its corners i and i+1
+    edges: np.ndarray               # (3F, 2) directed, both ways round every face
+    vertex_normals: np.ndarray      # (V, 3)
+    hull: np.ndarray                # (H, 3) convex hull vertices
+
+
+@dataclass
 class Part:
     mesh: trimesh.Trimesh
     volume: float            # mm³
@@ -24,6 +35,23 @@ class Part:
     @property
     def fits(self):
         return self.theta == 1
+
+    def arrays(self):
+        """The mesh's arrays as plain numpy, made once: trimesh re-hashes its tracked arrays on
+        every access to a cached property, which costs more than the search's own work on
+        large meshes."""
+        cached = getattr(self, "_arrays", None)
+        if cached is None:
+            mesh = self.mesh
+            try:
+                hull = np.asarray(mesh.convex_hull.vertices).copy()
+            except Exception:
+                hull = np.asarray(mesh.vertices).copy()
+            cached = self._arrays = MeshArrays(
+                np.asarray(mesh.vertices).copy(), np.asarray(mesh.faces).copy(),
+                np.asarray(mesh.edges_unique).copy(), np.asarray(mesh.faces_unique_edges).copy(),
+                np.asarray(mesh.edges).copy(), np.asarray(mesh.vertex_normals).copy(), hull)
+        return cached
 
     def surface_samples(self, count=4000):
         """(points (n, 3), normals (n, 3)): a fixed, even-ish sampling of the surface, made once."""
