@@ -31,4 +31,6 @@
   <depend type="python">networkx</depend>
   <depend type="python">rtree</depend>
   <depend type="python">mapbox-earcut</depend>
+  <depend type="python">manifold3d</depend>
+  <depend type="python" optional="true">embreex</depend>
 </package>

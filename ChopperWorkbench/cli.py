@@ -105,11 +105,15 @@ def _parser():
     chop.add_argument("--weight", action="append", default=[], metavar="NAME=VALUE",
                       type=weight, help="objective weight α (repeatable): part, util, "
                       "connector, fragility, seam, symmetry, structure; 0 switches one off. "
-                      "Defaults are the paper's: 1, 0.05, 1, 1, 0.1, 0.25, and structure 1 "
-                      "when --upright is given")
+                      "Defaults are the paper's: 1, 0.05, 1, 1, 0.1, 0.25; connector is 0 with "
+                      "--connector none and structure 1 only with --upright")
     chop.add_argument("--upright", type=vector, metavar="X,Y,Z",
                       help="the model's up direction in use: turns on the structural objective "
                       "(cuts avoid the sections most stressed by its own weight)")
+    chop.add_argument("--density", type=float, default=1.24, metavar="G_CM3",
+                      help="material density for the structural objective (default 1.24, PLA)")
+    chop.add_argument("--youngs-modulus", type=float, default=3500.0, metavar="MPA",
+                      help="material stiffness for the structural objective (default 3500, PLA)")
     chop.add_argument("--avoid-faces", type=face_names, default=[], metavar="Face3,Face7",
                       help="CAD input: faces where seams should not run")
     chop.add_argument("--prefer-faces", type=face_names, default=[], metavar="Face1",
@@ -156,18 +160,18 @@ def chop_command(args, say):
     except FreeCADMissing as error:
         raise UsageError(str(error)) from None
     from .cad import document, export, inputs, shapes
-    from .core.objectives import DEFAULT_WEIGHTS
+    from .core.objectives import default_weights
     from .core.search import SearchError, SearchSettings
 
     started = time.perf_counter()
-    weights = dict(DEFAULT_WEIGHTS, structure=1.0 if args.upright else 0.0)
-    if args.connector == "none":
-        weights["connector"] = 0.0
+    weights = default_weights(connector=args.connector != "none", upright=bool(args.upright))
     for name, value in args.weight:
         if name not in weights:
             raise UsageError(f"unknown objective '{name}' in --weight; use one of "
                              + ", ".join(weights))
         weights[name] = value
+    if args.density <= 0 or args.youngs_modulus <= 0:
+        raise UsageError("--density and --youngs-modulus must be positive")
     if args.normals < 1:
         raise UsageError("--normals must be at least 1")
     if args.connector_radius <= 0:
@@ -175,7 +179,8 @@ def chop_command(args, say):
     settings = SearchSettings(printer=args.printer, beam_width=args.beam_width,
                               plane_spacing=args.plane_spacing, weights=weights,
                               connector_radius=args.connector_radius, upright=args.upright,
-                              normal_count=args.normals, workers=args.workers)
+                              normal_count=args.normals, workers=args.workers,
+                              density=args.density * 1e-9, youngs_modulus=args.youngs_modulus)
     try:
         with export.staged_folder(args.out, args.overwrite) as staging:
             model = inputs.load(args.input, args.scale, args.object)

@@ -11,6 +11,7 @@ import numpy as np
 import FreeCAD as App
 
 from ..core.part import prepare_mesh
+from ..core.objectives import default_weights
 from ..core.problem import AVOID_PENALTY, PREFER_PENALTY
 from ..core.search import SearchSettings, search
 from . import features, shapes
@@ -150,7 +151,9 @@ def planes_of(chop):
 def chop_selected(doc, source_obj, settings=None, progress=None, should_stop=None):
     """Chop a document object with the given (default: 200 mm cube printer) settings. Returns the
     Chop; the source object is hidden in the GUI, never modified."""
-    settings = settings or SearchSettings(printer=(200.0, 200.0, 200.0))
+    # Until connectors are built the pieces are glued: no room for connectors is needed.
+    settings = settings or SearchSettings(printer=(200.0, 200.0, 200.0),
+                                          weights=default_weights(connector=False))
     started = time.perf_counter()
     repaired = None
     if is_mesh_object(source_obj):

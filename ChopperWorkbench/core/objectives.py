@@ -15,6 +15,13 @@ from scipy.spatial import ConvexHull, QhullError
 DEFAULT_WEIGHTS = {"part": 1.0, "util": 0.05, "connector": 1.0, "fragility": 1.0, "seam": 0.1,
                    "symmetry": 0.25, "structure": 0.0}
 CONNECTOR_RATIO_LIMIT = 10.0        # T_c of eq. 4
+
+
+def default_weights(connector=True, upright=False):
+    """The paper's weights, with connector feasibility off when no connectors will be made
+    (glue only) and the structure term on only with an upright direction."""
+    return dict(DEFAULT_WEIGHTS, connector=1.0 if connector else 0.0,
+                structure=1.0 if upright else 0.0)
 SYMMETRY_SAMPLES_PER_CUT = 48       # points of each cut plane kept for eq. 9
 
 
