@@ -3,7 +3,7 @@ table per settings: case, triangles searched, parts, objective, search/cad/expor
 memory, and the peer's (pychop3d) parts and wall time beside ours.
 
 - `paper`: the paper's settings and all its objectives (129 + 3 normals, 5 mm, b = 4, connector
-  feasibility with 5 mm radius connectors);
+  feasibility at the peer's connector size for the case);
 - `peer`: each case at the settings pychop3d was run with (its beam width, plane spacing,
   connector size and 25 normals), for the speed comparison.
 Each case runs in its own process (peak memory is that run's own, from wait4's rusage) with a
@@ -25,14 +25,17 @@ CORPUS = os.path.join(ROOT, "..", "shared", "corpus")
 
 
 def settings_args(case, settings):
-    if settings == "paper":
-        return ["--weight", "connector=1", "--connector-radius", "5"]
+    """Both with connector feasibility on, at the connector size the peer used on the case (its
+    connector_mm read as a diameter; 10 mm where it has none): a 5 mm radius fits no cross-
+    section of the thin models."""
     peer = case.get("pychop3d", {}).get("settings", {})
+    radius = str(peer.get("connector_mm", 10) / 2)
+    if settings == "paper":
+        return ["--weight", "connector=1", "--connector-radius", radius]
     return ["--weight", "connector=1",
             "--beam-width", str(peer.get("beam_width", 2)),
             "--plane-spacing", str(peer.get("plane_spacing_mm", 20)),
-            "--connector-radius", str(peer.get("connector_mm", 10) / 2),
-            "--normals", "25"]
+            "--connector-radius", radius, "--normals", "25"]
 
 
 def run_case(case, extra, timeout, workdir):

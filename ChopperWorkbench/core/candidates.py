@@ -276,27 +276,29 @@ def _sections(part, normal, offsets, segments, settings):
     # Components within each plane only: no connectivity along the offset axis.
     structure = np.zeros((3, 3, 3), bool)
     structure[1] = ndimage.generate_binary_structure(2, 2)
-    labels, _ = ndimage.label(inside_grid, structure=structure)
+    if settings.needs_connector:
+        labels, missed = _components(segments, inside_grid, axes, u[0], v[0], spacing, structure)
+    else:
+        labels, missed = ndimage.label(inside_grid, structure=structure)[0], np.zeros(m, bool)
     inside = depth > 0
     j, iu, iv, points, depth = j[inside], iu[inside], iv[inside], points[inside], depth[inside]
     fits = depth >= needed
     for t in (-0.5 * length, 0.5 * length):
         if fits.any():
             fits[fits] = part_depth(part, field, points[fits] + t * normal) >= needed
-    missed = (_unsampled_components(segments, inside_grid, axes, u[0], v[0], spacing, structure)
-              if settings.needs_connector else np.zeros(m, bool))
     return Sections(points, j, labels[j, iu, iv], fits, spacing ** 2, spacing, missed)
 
 
-def _unsampled_components(segments, inside_grid, axes, u0, v0, spacing, structure):
-    """(m,) True where part of a plane's cross-section holds no grid sample: a component too
-    thin or small for one. The section's boundary (the seam segments, drawn densely into the
-    grid) together with the inside samples forms regions; a region touched by the boundary but
-    holding no inside sample is such a component."""
+def _components(segments, inside_grid, axes, u0, v0, spacing, structure):
+    """The connected components of each plane's cross-section on the grid: (labels (m, nu, nv),
+    missed (m,)). The section's boundary (the seam segments, drawn densely into the grid)
+    joins the inside samples into regions, so samples linked by a neck thinner than the grid are
+    one component, not several. A region touched by the boundary but holding no inside sample is
+    a component too thin for any sample: ``missed`` marks its plane."""
     m, nu, nv = inside_grid.shape
     missed = np.zeros(m, bool)
     if not len(segments.index):
-        return missed
+        return ndimage.label(inside_grid, structure=structure)[0], missed
     length = np.linalg.norm(segments.end - segments.start, axis=1)
     steps = np.ceil(length / (0.5 * spacing)).astype(int) + 1
     owner = np.repeat(np.arange(len(steps)), steps)
@@ -313,7 +315,7 @@ def _unsampled_components(segments, inside_grid, axes, u0, v0, spacing, structur
     holds_sample[regions[inside_grid]] = True
     empty = ~holds_sample[regions] & boundary
     missed[np.nonzero(empty.any(axis=(1, 2)))[0]] = True
-    return missed
+    return regions, missed
 
 
 def _fragile(part, normal, offsets, settings):

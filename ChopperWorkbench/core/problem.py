@@ -23,7 +23,7 @@ class SearchSettings:
     diversity: float = 0.1                  # × printer diagonal: closer trees are pruned
     normal_count: int = 129                 # uniform directions (+ the part's 3 OBB axes)
     connector_radius: float = 5.0           # mm, circumradius the feasibility check assumes
-    connector_length: float = 20.0          # mm, across the cut (half on each side)
+    connector_length: float = None          # mm, across the cut; default 4 × radius
     min_wall: float = 1.2                   # mm of material around a connector
     fragility_normal: float = 0.95          # T_n
     fragility_tau: float = None             # mm; default 1.5 × connector diameter
@@ -67,7 +67,8 @@ class Problem:
         self.objectives = [o for o in objectives.ALL_OBJECTIVES if self.weights.get(o.name, 0.0)]
         enabled = {o.name for o in self.objectives}
         self.connector_radius = float(settings.connector_radius)
-        self.connector_length = float(settings.connector_length)
+        self.connector_length = float(settings.connector_length if settings.connector_length
+                                      else 4.0 * settings.connector_radius)
         self.min_wall = float(settings.min_wall)
         self.grid_size = int(settings.section_grid)
         self.fragility_normal = float(settings.fragility_normal)

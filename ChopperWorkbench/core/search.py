@@ -108,20 +108,20 @@ def search(mesh, settings, progress=None, should_stop=None):
             step += 1
             if step > max_steps:
                 raise SearchError(f"no plan after {max_steps} cuts; try a larger printer volume")
-            children = []
+            children, rejections = [], {}
             for tree in beam:
                 if tree.done:
                     continue
                 if should_stop and should_stop():
                     raise Cancelled("search cancelled")
-                grown, count = _extend(tree, problem, evaluator)
+                grown, count = _extend(tree, problem, evaluator, rejections)
                 children += grown
                 evaluated += count
             finished = [tree for tree in beam if tree.done]
             children.sort(key=lambda t: t.score)
             beam = finished + children[:max(settings.beam_width - len(finished), 0)]
             if not beam:
-                raise SearchError(_rejection_advice(problem))
+                raise SearchError(_rejection_advice(problem, rejections))
             if progress:
                 progress(Progress(step, [(t.score, len(t.leaves),
                                           sum(t.parts[i].fits for i in t.leaves)) for t in beam],
@@ -132,14 +132,19 @@ def search(mesh, settings, progress=None, should_stop=None):
                 print_frames={i: best.parts[i].frame for i in best.leaves})
 
 
-def _rejection_advice(problem):
-    names = {o.name for o in problem.objectives}
-    hints = ["a finer --plane-spacing"]
-    if "connector" in names:
-        hints.append("a smaller connector")
-    if "fragility" in names:
-        hints.append("a smaller fragility threshold")
-    return "every candidate cut was rejected; try " + ", or ".join(hints)
+def _rejection_advice(problem, rejections):
+    """One line: which objectives rejected the cuts, and what to change."""
+    counted = ", ".join(f"{count} by {name}" for name, count in
+                        sorted(rejections.items(), key=lambda kv: -kv[1]) if count)
+    hints = []
+    radius = problem.connector_radius
+    if rejections.get("connector") or rejections.get("fragility"):
+        hints.append(f"a smaller --connector-radius than {radius:g} mm (a connector must fit "
+                     f"every cross-section, and fins thinner than {problem.fragility_tau:g} mm "
+                     "are refused)")
+    hints.append("a finer --plane-spacing")
+    return (f"every candidate cut was rejected ({counted or 'no plane cuts the part'}); try "
+            + ", or ".join(hints))
 
 
 def _candidates(tree, target, batch):
@@ -155,24 +160,30 @@ def _candidates(tree, target, batch):
 
 def score_normal(problem, tree, target, normal):
     """Evaluate and score all cuts of the tree's target part along one normal.
-    Returns (batch or None, total (m,))."""
+    Returns (batch or None, total (m,), {objective: candidates it rejected})."""
     part = tree.parts[target]
     batch = evaluate_normal(part, normal, problem)
     if batch is None:
-        return None, np.empty(0)
-    total, _ = objectives.score_batch(problem, tree, target, batch, _candidates(tree, target, batch))
+        return None, np.empty(0), {}
+    total, values = objectives.score_batch(problem, tree, target, batch,
+                                           _candidates(tree, target, batch))
     # A plane that leaves (almost) nothing on one side is no cut at all.
     total[batch.volume.min(axis=0) <= 1e-6 * part.volume] = np.inf
-    return batch, total
+    return batch, total, {name: int(np.isinf(v).sum()) for name, v in values.items()}
 
 
-def _extend(tree, problem, evaluator):
+def _extend(tree, problem, evaluator, rejections):
     """The best, mutually different trees made by cutting the tree's largest part once.
-    Returns ([Tree], number of candidates evaluated)."""
+    Returns ([Tree], number of candidates evaluated); adds to ``rejections`` how many
+    candidates each objective rejected."""
     target = tree.largest_leaf()
     part = tree.parts[target]
     normals = np.vstack([candidate_normals(problem.settings.normal_count), part.obb_frame])
-    totals = evaluator.totals(tree, target, normals)
+    scored = evaluator.totals(tree, target, normals)
+    totals = [t for t, _ in scored]
+    for _, counts in scored:
+        for name, count in counts.items():
+            rejections[name] = rejections.get(name, 0) + count
     if not any(len(t) for t in totals):
         return [], 0
     which = np.concatenate([np.full(len(t), k) for k, t in enumerate(totals)])
@@ -285,7 +296,7 @@ class _Evaluator:
 
     def totals(self, tree, target, normals):
         if self.workers == 1:
-            return [score_normal(self.problem, tree, target, n)[1] for n in normals]
+            return [score_normal(self.problem, tree, target, n)[1:] for n in normals]
         import multiprocessing
         global _JOB
         _JOB = (self.problem, tree, target, normals)
@@ -302,7 +313,7 @@ _JOB = None
 
 def _score_chunk(indices):
     problem, tree, target, normals = _JOB
-    return [score_normal(problem, tree, target, normals[i])[1] for i in indices]
+    return [score_normal(problem, tree, target, normals[i])[1:] for i in indices]
 
 
 def _samples(vertices, count=256):
