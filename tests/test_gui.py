@@ -20,16 +20,13 @@ Two runs:
 
 import json
 import os
-import shutil
-import signal
-import subprocess
-import time
 from pathlib import Path
 
 import pytest
 
+from tools import freecad_gui
+
 REPO = Path(__file__).resolve().parents[1]
-FREECAD_CANDIDATES = ("/usr/lib/freecad/bin/freecad-python3", "freecad")
 TIMEOUT_S = 180
 WARNING = "Chopper: missing Python packages"
 
@@ -94,66 +91,24 @@ finally:
 '''
 
 
-def _freecad_gui():
-    for candidate in FREECAD_CANDIDATES:
-        path = shutil.which(candidate)
-        if path:
-            return path
-    return None
-
-
 def _run_gui(tmp, extra_args=(), link_addon=False, packages=None):
     """Start FreeCAD's GUI on the script; return (result dict, log text, png path).
 
     link_addon: install the repo as <user data>/Mod/ChopperWorkbench, by link.
     packages: (path inside the user data dir, site-packages folder to link there).
     """
-    freecad, xvfb = _freecad_gui(), shutil.which("xvfb-run")
+    xvfb, freecad = freecad_gui.find_binaries()
     if not (freecad and xvfb):
         pytest.skip("needs xvfb-run and the FreeCAD GUI binary (found: xvfb-run=%s, freecad=%s)"
                     % (xvfb, freecad))
-    home = tmp / "home"
-    data = home / ".local" / "share"
-    user_data = data / "FreeCAD"
-    (user_data / "Mod").mkdir(parents=True)
-    if link_addon:
-        (user_data / "Mod" / "ChopperWorkbench").symlink_to(REPO, target_is_directory=True)
-    if packages is not None:
-        target, source = packages
-        (user_data / target).parent.mkdir(parents=True, exist_ok=True)
-        (user_data / target).symlink_to(source, target_is_directory=True)
-    script, out, png, log = (tmp / n for n in ("gui_test.py", "result.json", "view.png", "fc.log"))
-    script.write_text(GUI_SCRIPT)
-
-    env = {k: v for k, v in os.environ.items()
-           if k not in ("PYTHONPATH", "PYTHONHOME", "QT_QPA_PLATFORM", "DISPLAY")}
-    env.update(
-        HOME=str(home),
-        # Pin every XDG folder inside HOME too, in case the runner sets them.
-        XDG_DATA_HOME=str(data),
-        XDG_CONFIG_HOME=str(home / ".config"),
-        XDG_CACHE_HOME=str(home / ".cache"),
-        # The Start page's web engine crashes when run as root without this.
-        QTWEBENGINE_CHROMIUM_FLAGS="--no-sandbox",
-        CHOPPER_GUI_OUT=str(out),
-        CHOPPER_GUI_PNG=str(png),
-    )
-    # Debian's 0.20 GUI binary lets its embedded Python parse the command line
-    # first: a FreeCAD option (-M, --log-file ...) placed before the script file
-    # makes it die with "Unknown option: -M". After the file, Python treats them
-    # as the script's arguments, and FreeCAD's own parser still reads them.
-    cmd = [xvfb, "-a", "-s", "-screen 0 1280x1024x24", freecad, str(script),
-           "--log-file", str(log), *extra_args]
-    start = time.monotonic()
-    proc = subprocess.Popen(cmd, env=env, cwd=tmp, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    out, png, log = tmp / "result.json", tmp / "view.png", tmp / freecad_gui.LOG_NAME
     try:
-        output, _ = proc.communicate(timeout=TIMEOUT_S)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)  # FreeCAD and its Xvfb
-        output, _ = proc.communicate()
-        pytest.fail("FreeCAD GUI did not finish in %d s:\n%s" % (TIMEOUT_S, output[-3000:]))
-    print("FreeCAD GUI run: %.1f s, exit %s" % (time.monotonic() - start, proc.returncode))
+        returncode, output, elapsed = freecad_gui.run(
+            GUI_SCRIPT, tmp, args=extra_args, link_addon=link_addon, packages=packages,
+            env={"CHOPPER_GUI_OUT": str(out), "CHOPPER_GUI_PNG": str(png)}, timeout=TIMEOUT_S)
+    except TimeoutError as error:
+        pytest.fail(str(error))
+    print("FreeCAD GUI run: %.1f s, exit %s" % (elapsed, returncode))
     assert out.exists(), "no result from the GUI script; FreeCAD said:\n" + output[-3000:]
     result = json.loads(out.read_text())
     assert result["errors"] == [], result["errors"]

@@ -8,20 +8,17 @@ FreeCAD runs with a throw-away HOME, so the user's own configuration is never re
 and the document is never saved: the exploded copies made for the picture stay out of it.
 """
 
-import os
-import shutil
-import signal
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
+
+import freecad_gui  # beside this script (run as a script, its folder is on sys.path)
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_DOC = REPO / "out" / "demo" / "shelf_bracket.FCStd"
 IMAGES = REPO / "docs" / "images"
 NAMES = ("demo_source.png", "demo_pieces.png", "demo_cuts.png")
-FREECAD = "/usr/lib/freecad/bin/freecad-python3"
+FREECAD = freecad_gui.FREECAD_CANDIDATES[0]  # named in the message when missing
 TIMEOUT_S = 180
 WIDTH, HEIGHT = 900, 600
 EXPLODE = 0.08  # of the model diagonal, piece by piece away from the model centre
@@ -145,8 +142,7 @@ def main(argv):
     if not doc.exists():
         print("%s does not exist: run `make demo` first." % doc, file=sys.stderr)
         return 2
-    xvfb = shutil.which("xvfb-run")
-    if not (xvfb and os.access(FREECAD, os.X_OK)):
+    if not all(freecad_gui.find_binaries()):
         print("needs xvfb-run and %s (apt-get install xvfb freecad-python3)" % FREECAD,
               file=sys.stderr)
         return 2
@@ -154,43 +150,23 @@ def main(argv):
     for name in NAMES:
         (IMAGES / name).unlink(missing_ok=True)
 
+    # The workbench's proxies need trimesh & co.: let FreeCAD's Python see the venv.
+    site = REPO / ".venv" / "lib" / ("python%d.%d" % sys.version_info[:2]) / "site-packages"
     with tempfile.TemporaryDirectory(prefix="chopper_render_") as tmp:
-        tmp = Path(tmp)
-        home = tmp / "home"
-        user_data = home / ".local" / "share" / "FreeCAD"
-        user_data.mkdir(parents=True)
-        # The workbench's proxies need trimesh & co.: let FreeCAD's Python see the venv.
-        site = REPO / ".venv" / "lib" / ("python%d.%d" % sys.version_info[:2]) / "site-packages"
-        if site.is_dir():
-            (user_data / "AdditionalPythonPackages").symlink_to(site, target_is_directory=True)
-        script = tmp / "render.py"
-        script.write_text(GUI_SCRIPT)
-        env = {k: v for k, v in os.environ.items()
-               if k not in ("PYTHONPATH", "PYTHONHOME", "QT_QPA_PLATFORM", "DISPLAY")}
-        env.update(HOME=str(home), XDG_DATA_HOME=str(home / ".local" / "share"),
-                   XDG_CONFIG_HOME=str(home / ".config"), XDG_CACHE_HOME=str(home / ".cache"),
-                   # The Start page's web engine crashes when run as root without this.
-                   QTWEBENGINE_CHROMIUM_FLAGS="--no-sandbox",
-                   RENDER_DOC=str(doc), RENDER_OUT=str(IMAGES))
-        # FreeCAD options must come after the script, or 0.20's Python rejects them.
-        cmd = [xvfb, "-a", "-s", "-screen 0 1280x1024x24", FREECAD, str(script),
-               "-M", str(REPO), "--log-file", str(tmp / "freecad.log")]
-        start = time.monotonic()
-        proc = subprocess.Popen(cmd, env=env, cwd=tmp, stdout=subprocess.PIPE,
-                                stderr=subprocess.STDOUT, text=True, start_new_session=True)
         try:
-            output, _ = proc.communicate(timeout=TIMEOUT_S)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)  # FreeCAD and its Xvfb
-            output, _ = proc.communicate()
-            print(output[-3000:], "\nFreeCAD did not finish in %d s" % TIMEOUT_S, file=sys.stderr)
+            returncode, output, elapsed = freecad_gui.run(
+                GUI_SCRIPT, tmp, args=("-M", str(REPO)), timeout=TIMEOUT_S,
+                packages=("AdditionalPythonPackages", site) if site.is_dir() else None,
+                env={"RENDER_DOC": str(doc), "RENDER_OUT": str(IMAGES)})
+        except TimeoutError as error:
+            print(error.output[-3000:], "\nFreeCAD did not finish in %d s" % TIMEOUT_S,
+                  file=sys.stderr)
             return 1
-        elapsed = time.monotonic() - start
 
     bad = [n for n in NAMES if not (IMAGES / n).exists() or (IMAGES / n).stat().st_size <= 10_000]
-    if proc.returncode != 0 or bad:
+    if returncode != 0 or bad:
         print(output[-3000:], file=sys.stderr)
-        print("FreeCAD exit %s; missing or too small: %s" % (proc.returncode, ", ".join(bad)),
+        print("FreeCAD exit %s; missing or too small: %s" % (returncode, ", ".join(bad)),
               file=sys.stderr)
         return 1
     for line in output.splitlines():
