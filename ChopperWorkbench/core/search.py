@@ -103,29 +103,28 @@ def search(mesh, settings, progress=None, should_stop=None):
     evaluated = 0
     max_steps = 4 * root.theta + 50  # each step adds a part; far past any sensible count
     step = 0
-    with _Evaluator(problem) as evaluator:
-        while not all(tree.done for tree in beam):
-            step += 1
-            if step > max_steps:
-                raise SearchError(f"no plan after {max_steps} cuts; try a larger printer volume")
-            children, rejections = [], {}
-            for tree in beam:
-                if tree.done:
-                    continue
-                if should_stop and should_stop():
-                    raise Cancelled("search cancelled")
-                grown, count = _extend(tree, problem, evaluator, rejections)
-                children += grown
-                evaluated += count
-            finished = [tree for tree in beam if tree.done]
-            children.sort(key=lambda t: t.score)
-            beam = finished + children[:max(settings.beam_width - len(finished), 0)]
-            if not beam:
-                raise SearchError(_rejection_advice(problem, rejections))
-            if progress:
-                progress(Progress(step, [(t.score, len(t.leaves),
-                                          sum(t.parts[i].fits for i in t.leaves)) for t in beam],
-                                  evaluated, time.perf_counter() - started))
+    evaluator = _Evaluator(problem, should_stop)
+    while not all(tree.done for tree in beam):
+        step += 1
+        if step > max_steps:
+            raise SearchError(f"no plan after {max_steps} cuts; try a larger printer volume")
+        if should_stop and should_stop():
+            raise Cancelled("search cancelled")
+        jobs = [(tree, tree.largest_leaf()) for tree in beam if not tree.done]
+        children, rejections = [], {}
+        for (tree, target), scored in zip(jobs, evaluator.score(jobs)):
+            grown, count = _grow(tree, target, scored, problem, rejections)
+            children += grown
+            evaluated += count
+        finished = [tree for tree in beam if tree.done]
+        children.sort(key=lambda t: t.score)
+        beam = finished + children[:max(settings.beam_width - len(finished), 0)]
+        if not beam:
+            raise SearchError(_rejection_advice(problem, rejections))
+        if progress:
+            progress(Progress(step, [(t.score, len(t.leaves),
+                                      sum(t.parts[i].fits for i in t.leaves)) for t in beam],
+                              evaluated, time.perf_counter() - started))
     best = min(beam, key=lambda t: t.score)
     return Plan(cuts=list(best.cuts), leaves=list(best.leaves),
                 objective={"total": best.score, **best.scores},
@@ -158,28 +157,29 @@ def _candidates(tree, target, batch):
         np.hstack([np.broadcast_to(volume, (m, len(others))), batch.volume.T]))
 
 
-def score_normal(problem, tree, target, normal):
-    """Evaluate and score all cuts of the tree's target part along one normal.
-    Returns (batch or None, total (m,), {objective: candidates it rejected})."""
-    part = tree.parts[target]
-    batch = evaluate_normal(part, normal, problem)
+def normals_for(problem, part):
+    """The directions tried on a part: the uniform set and the axes of its minimum box."""
+    return np.vstack([candidate_normals(problem.settings.normal_count), part.obb_frame])
+
+
+def score_batch(problem, tree, target, batch):
+    """Score one batch for one tree. Returns (total (m,), {objective: candidates rejected})."""
     if batch is None:
-        return None, np.empty(0), {}
+        return np.empty(0), {}
+    part = tree.parts[target]
     total, values = objectives.score_batch(problem, tree, target, batch,
                                            _candidates(tree, target, batch))
     # A plane that leaves (almost) nothing on one side is no cut at all.
     total[batch.volume.min(axis=0) <= 1e-6 * part.volume] = np.inf
-    return batch, total, {name: int(np.isinf(v).sum()) for name, v in values.items()}
+    return total, {name: int(np.isinf(v).sum()) for name, v in values.items()}
 
 
-def _extend(tree, problem, evaluator, rejections):
-    """The best, mutually different trees made by cutting the tree's largest part once.
-    Returns ([Tree], number of candidates evaluated); adds to ``rejections`` how many
-    candidates each objective rejected."""
-    target = tree.largest_leaf()
+def _grow(tree, target, scored, problem, rejections):
+    """The best, mutually different trees made by cutting the tree's part ``target`` once, from
+    its scored candidates [(total, counts)] per normal. Returns ([Tree], number of candidates
+    evaluated); adds to ``rejections`` how many candidates each objective rejected."""
     part = tree.parts[target]
-    normals = np.vstack([candidate_normals(problem.settings.normal_count), part.obb_frame])
-    scored = evaluator.totals(tree, target, normals)
+    normals = normals_for(problem, part)
     totals = [t for t, _ in scored]
     for _, counts in scored:
         for name, count in counts.items():
@@ -280,40 +280,64 @@ def _record(normal, points, feasible, cell_area, radius):
 
 
 class _Evaluator:
-    """Scores the normals of one extension, in worker processes when there are several cores.
-    Workers are forked per extension, so they see the tree and problem without pickling them."""
+    """Scores the candidate cuts of one beam step. A part that several trees of the beam must
+    cut (siblings share the parts their parent left alone) is measured once per normal and
+    scored for each of them. With several cores, the normals are spread over processes forked
+    for the step, which see the trees and the problem without pickling them."""
 
-    def __init__(self, problem):
+    def __init__(self, problem, should_stop=None):
         self.problem = problem
-        workers = problem.settings.workers or os.cpu_count() or 1
-        self.workers = max(1, int(workers))
+        self.should_stop = should_stop
+        self.workers = max(1, int(problem.settings.workers or os.cpu_count() or 1))
 
-    def __enter__(self):
-        return self
+    def score(self, jobs):
+        """jobs: [(tree, target)]. Returns, per job, [(total, counts)] per normal of the part."""
+        global _STEP
+        groups = {}
+        for index, (tree, target) in enumerate(jobs):
+            groups.setdefault(id(tree.parts[target]), []).append(index)
+        counts = [len(normals_for(self.problem, tree.parts[target])) for tree, target in jobs]
+        tasks = [(members, k) for members in groups.values() for k in range(counts[members[0]])]
+        _STEP = (self.problem, jobs, tasks)
+        try:
+            done = ([_score_task(i) for i in range(len(tasks))] if self.workers == 1
+                    else self._in_workers(len(tasks)))
+        finally:
+            _STEP = None
+        per_job = [[None] * count for count in counts]
+        for (members, k), scored in zip(tasks, done):
+            for member, value in zip(members, scored):
+                per_job[member][k] = value
+        return per_job
 
-    def __exit__(self, *exc):
-        return False
-
-    def totals(self, tree, target, normals):
-        if self.workers == 1:
-            return [score_normal(self.problem, tree, target, n)[1:] for n in normals]
+    def _in_workers(self, count):
         import multiprocessing
-        global _JOB
-        _JOB = (self.problem, tree, target, normals)
-        context = multiprocessing.get_context("fork")
-        chunks = np.array_split(np.arange(len(normals)), self.workers * 4)
-        with context.Pool(self.workers) as pool:
-            parts = pool.map(_score_chunk, [c for c in chunks if len(c)])
-        _JOB = None
-        return [t for chunk in parts for t in chunk]
+        chunks = [c for c in np.array_split(np.arange(count), self.workers * 4) if len(c)]
+        done = []
+        with multiprocessing.get_context("fork").Pool(self.workers) as pool:
+            for chunk in pool.imap(_score_chunk, chunks):
+                if self.should_stop and self.should_stop():
+                    pool.terminate()
+                    raise Cancelled("search cancelled")
+                done += chunk
+        return done
 
 
-_JOB = None
+_STEP = None   # (problem, jobs, tasks) of the step being scored, for forked workers
+
+
+def _score_task(index):
+    """Measure one part along one normal, and score the batch for every tree cutting it."""
+    problem, jobs, tasks = _STEP
+    members, k = tasks[index]
+    tree, target = jobs[members[0]]
+    part = tree.parts[target]
+    batch = evaluate_normal(part, normals_for(problem, part)[k], problem)
+    return [score_batch(problem, *jobs[m], batch) for m in members]
 
 
 def _score_chunk(indices):
-    problem, tree, target, normals = _JOB
-    return [score_normal(problem, tree, target, normals[i])[1:] for i in indices]
+    return [_score_task(i) for i in indices]
 
 
 def _samples(vertices, count=256):
