@@ -65,17 +65,25 @@ def test_fragility_keeps_the_cut_out_of_a_thin_flange():
 
 
 def test_connector_feasibility_rejects_a_neck_too_thin_for_a_connector():
-    """Two blocks joined by an 8 mm rod: the balanced cut goes through the rod, where no
-    connector (radius 5 mm + 1.2 mm wall) fits; with the connector objective it cannot."""
-    mesh = union(box((120, 80, 80), (-90, 0, 0)), box((120, 80, 80), (90, 0, 0)),
-                 box((70, 8, 8)))
-    plain, _ = only_cut(mesh, util=0.05)
-    rod = box((60, 8, 8)).vertices
-    assert np.ptp(np.sign(rod @ np.asarray(plain.normal) - plain.offset)) > 0   # cuts the rod
-    joined, plan = only_cut(mesh, util=0.05, connector=1.0)
-    assert np.isfinite(plan.objective["connector"])
-    side = rod @ np.asarray(joined.normal) - joined.offset
-    assert (side > 0).all() or (side < 0).all()
+    """Two blocks joined by an 8 mm rod 120 mm long: only cuts through the rod give two parts
+    that fit, and no connector (radius 5 mm + 1.2 mm wall) fits the rod. Without the connector
+    objective the search cuts the rod; with it, no cut crosses the rod's free length."""
+    mesh = union(box((120, 80, 80), (-120, 0, 0)), box((120, 80, 80), (120, 0, 0)),
+                 box((130, 8, 8)))
+    free = box((100, 8, 8)).vertices       # the rod away from where it meets the blocks
+
+    def crosses_rod(cut):
+        side = free @ np.asarray(cut.normal) - cut.offset
+        return side.min() < 0 < side.max()
+    plain = search(mesh, SearchSettings(printer=PRINTER, beam_width=1, plane_spacing=5,
+                                        weights={**OFF, "part": 1.0, "util": 0.05}))
+    assert any(crosses_rod(c) for c in plain.cuts)
+    joined = search(mesh, SearchSettings(printer=PRINTER, beam_width=1, plane_spacing=5,
+                                         weights={**OFF, "part": 1.0, "util": 0.05,
+                                                  "connector": 1.0}))
+    assert np.isfinite(joined.objective["connector"])
+    assert not any(crosses_rod(c) for c in joined.cuts)
+    assert len(joined.leaves) > len(plain.leaves)   # the price: more parts
 
 
 def test_avoided_faces_push_the_seam_elsewhere():

@@ -204,13 +204,16 @@ class DistanceField:
         return cls(values, origin, pitch)
 
     def distance(self, points):
-        """Depth (n,) mm of points (n, 3) mm inside the material; <= 0 outside."""
+        """Depth (n,) mm of points (n, 3) mm inside the material; <= 0 outside. The value of
+        the nearest voxel centre: as accurate as the field itself (about a pitch) and several
+        times faster than interpolating, which matters because the search asks for millions."""
         points = np.asarray(points, float).reshape(-1, 3)
-        index = (points - self.origin) / self.pitch            # continuous voxel coordinates
-        # 'nearest' keeps points just off the grid on the (outside, negative) border values.
-        depth = ndimage.map_coordinates(self.values, index.T, order=1, mode="nearest")
-        off_grid = np.any((index < 0) | (index > np.array(self.values.shape) - 1), axis=1)
-        return np.where(off_grid, np.minimum(depth, 0.0), depth).astype(float)
+        index = np.rint((points - self.origin) / self.pitch).astype(np.int64)
+        shape = np.array(self.values.shape)
+        off_grid = np.any((index < 0) | (index >= shape), axis=1)
+        np.clip(index, 0, shape - 1, out=index)
+        depth = self.values[index[:, 0], index[:, 1], index[:, 2]].astype(float)
+        return np.where(off_grid, np.minimum(depth, 0.0), depth)
 
 
 def _ray_starts(mesh, origins, directions):
