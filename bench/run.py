@@ -87,7 +87,7 @@ def main():
     parser.add_argument("--settings", nargs="*", default=["paper", "peer"])
     parser.add_argument("--timeout", type=float, default=900)
     parser.add_argument("--beam-widths", nargs="*", type=int, default=[1, 2, 4, 8])
-    parser.add_argument("--beam-case", default="bent_arm.stl")
+    parser.add_argument("--beam-case", default="cow.obj")   # several beam steps
     args = parser.parse_args()
     with open(os.path.join(CORPUS, "cases.json")) as f:
         cases = json.load(f)["cases"]
