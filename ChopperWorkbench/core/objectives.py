@@ -248,7 +248,7 @@ ALL_OBJECTIVES = (PartCount(), Utilization(), Fragility(), Connector(), Seam(), 
                   Structure())
 
 
-def score_batch(problem, b_tree, target, cuts, leaves):
+def score_batch(problem, tree, target, cuts, leaves):
     """Total and per-objective scores of the m candidates of one batch. Returns
     (total (m,), {name: (m,)}); rejected candidates have total +inf and NaN in the objectives
     that were skipped for them."""
@@ -261,7 +261,7 @@ def score_batch(problem, b_tree, target, cuts, leaves):
         column = np.full(m, np.nan)
         rows = np.nonzero(alive)[0]
         if len(rows):
-            column[rows] = objective.batch(problem, Batch(b_tree, target, cuts, leaves, rows))
+            column[rows] = objective.batch(problem, Batch(tree, target, cuts, leaves, rows))
             rejected = alive & ~np.isfinite(column)
             total[rejected] = np.inf
             alive &= ~rejected

@@ -57,9 +57,8 @@ class Problem:
         self.printer = np.asarray(settings.printer, float)
         self.printer_volume = float(np.prod(self.printer))
         self.plane_spacing = float(settings.plane_spacing)
-        self.theta0 = int(obb.theta(obb.extents_in_frame(
-            mesh.vertices, obb.minimum_obb_frame(mesh.vertices))[0], self.printer)[0])
         extents, _ = obb.extents_in_frame(mesh.vertices, obb.minimum_obb_frame(mesh.vertices))
+        self.theta0 = int(obb.theta(extents, self.printer)[0])
         self.d0 = float(np.linalg.norm(extents))               # diagonal of the input's OBB
         self.weights = dict(settings.weights)
         if settings.upright is None:
