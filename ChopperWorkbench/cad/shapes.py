@@ -87,11 +87,6 @@ def solid_from_mesh(mesh):
     return shape
 
 
-def solids_of(shape):
-    """The solids of a boolean result, which may come as a Solid or a Compound."""
-    return list(shape.Solids)
-
-
 def halfspace(normal, offset, side, around):
     """The half-space side·(n·x − offset) ≥ 0 as an OCC solid. OCC builds it from a finite plane
     face, which must cover the shape being cut: the face is centred on the projection of the
@@ -111,9 +106,9 @@ def cut_piece(source, steps):
     shape = source.copy()  # OCC's booleans add p-curves to their arguments' edges in place
     for normal, offset, side in steps:
         shape = shape.common(halfspace(normal, offset, side, source.BoundBox))
-        if not solids_of(shape):
+        if not shape.Solids:
             raise ShapeError("the cut planes leave nothing of this piece; move or delete a plane")
-    solids = solids_of(shape)
+    solids = shape.Solids
     return solids[0] if len(solids) == 1 else Part.makeCompound(solids)
 
 

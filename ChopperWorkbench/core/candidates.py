@@ -27,8 +27,7 @@ class Sections:
     index: np.ndarray       # (K,) which offset each sample is on
     component: np.ndarray   # (K,) connected component, numbered across the whole batch
     feasible: np.ndarray    # (K,) a connector fits here, with material on both sides
-    cell_area: float        # mm² each sample stands for
-    spacing: float          # mm between samples
+    cell_area: float        # mm² each sample stands for (the grid spacing squared)
     missed: np.ndarray      # (m,) a component of this plane's section too thin for any sample
 
 
@@ -286,7 +285,7 @@ def _sections(part, normal, offsets, segments, settings):
     for t in (-0.5 * length, 0.5 * length):
         if fits.any():
             fits[fits] = part_depth(part, field, points[fits] + t * normal) >= needed
-    return Sections(points, j, labels[j, iu, iv], fits, spacing ** 2, spacing, missed)
+    return Sections(points, j, labels[j, iu, iv], fits, spacing ** 2, missed)
 
 
 def _components(segments, inside_grid, axes, u0, v0, spacing, structure):
