@@ -96,12 +96,32 @@ def _parser():
                       "better cuts (default 4)")
     chop.add_argument("--plane-spacing", type=float, default=5.0, metavar="MM",
                       help="distance between candidate cut offsets, in mm (default 5)")
-    chop.add_argument("--connector", choices=["none"], default="none",
-                      help="joints on the cut faces: 'none' (glue only) for now; the search "
-                      "then does not need room for connectors")
+    chop.add_argument("--connector", choices=["pentagon", "dowel", "none"], default="pentagon",
+                      help="joints on the cut faces: 'pentagon' (a pentagonal peg on one piece in "
+                      "a socket of the other; default), 'dowel' (a hole in both pieces and a "
+                      "separate pin piece), 'none' (glue only)")
     chop.add_argument("--connector-radius", type=float, default=5.0, metavar="MM",
-                      help="circumradius of the connectors the search keeps room for, and "
-                      "with it the fragility threshold (3 × radius); default 5")
+                      help="preferred connector circumradius; thin sections get smaller ones, "
+                      "down to --min-connector-radius (default 5)")
+    chop.add_argument("--min-connector-radius", type=float, default=2.0, metavar="MM",
+                      help="the smallest connector circumradius: the search keeps room for at "
+                      "least this on every cross-section, and refuses fins thinner than 3 × it "
+                      "(default 2)")
+    chop.add_argument("--connector-length", type=float, metavar="MM",
+                      help="how far a connector reaches into the mating piece (default 2 × "
+                      "its circumradius)")
+    chop.add_argument("--clearance", type=float, default=0.2, metavar="MM",
+                      help="gap between peg and socket walls, per side (default 0.2)")
+    chop.add_argument("--depth-clearance", type=float, default=0.3, metavar="MM",
+                      help="gap at the bottom of a socket (default 0.3)")
+    chop.add_argument("--min-wall", type=float, default=1.2, metavar="MM",
+                      help="material required around every socket (default 1.2)")
+    chop.add_argument("--seed", type=int, default=0, metavar="N",
+                      help="seed of the connector placement; the same seed gives the same "
+                      "connectors (default 0)")
+    chop.add_argument("--allow-missing-connectors", action="store_true",
+                      help="write the pieces even when a cross-section component cannot take a "
+                      "connector (it is named in the report); otherwise that exits with 2")
     chop.add_argument("--weight", action="append", default=[], metavar="NAME=VALUE",
                       type=weight, help="objective weight α (repeatable): part, util, "
                       "connector, fragility, seam, symmetry, structure; 0 switches one off. "
@@ -174,11 +194,21 @@ def chop_command(args, say):
         raise UsageError("--density and --youngs-modulus must be positive")
     if args.normals < 1:
         raise UsageError("--normals must be at least 1")
-    if args.connector_radius <= 0:
-        raise UsageError("--connector-radius must be a positive length in mm")
+    from .core.connectors import ConnectorSettings
+    joints = ConnectorSettings(args.connector, args.connector_radius,
+                               min(args.min_connector_radius, args.connector_radius),
+                               args.connector_length, args.clearance, args.depth_clearance,
+                               args.min_wall, args.seed)
+    try:
+        joints.validate()
+    except ValueError as error:
+        raise UsageError(f"{error} (see --connector-radius, --min-connector-radius, "
+                         "--connector-length, --clearance, --min-wall)") from None
     settings = SearchSettings(printer=args.printer, beam_width=args.beam_width,
                               plane_spacing=args.plane_spacing, weights=weights,
-                              connector_radius=args.connector_radius, upright=args.upright,
+                              connector_radius=joints.min_radius, min_wall=joints.min_wall,
+                              connectors_required=not args.allow_missing_connectors,
+                              upright=args.upright,
                               normal_count=args.normals, workers=args.workers,
                               density=args.density * 1e-9, youngs_modulus=args.youngs_modulus)
     try:
@@ -206,23 +236,41 @@ def chop_command(args, say):
                     from .cad import meshes
                     source = doc.addObject("Mesh::Feature", "Source")
                     source.Label, source.Mesh = model.label, meshes.to_freecad(model.mesh)
-                    plan, search_info = document.plan_for_mesh(model.mesh, settings, progress)
+                    plan, search_info, mesh = document.plan_for_mesh(model.mesh, settings,
+                                                                     progress)
                 else:
                     source = doc.addObject("Part::Feature", "Source")
                     source.Label, source.Shape = model.label, model.shape
-                    plan, search_info = document.plan_for(model.shape, settings, progress,
-                                                          avoid=args.avoid_faces,
-                                                          prefer=args.prefer_faces)
+                    plan, search_info, mesh = document.plan_for(
+                        model.shape, settings, progress, avoid=args.avoid_faces,
+                        prefer=args.prefer_faces)
                 searched = time.perf_counter()
+                layout = document.connector_layout(mesh, plan, settings, joints,
+                                                   search_info["deflection_mm"])
+                placed = time.perf_counter()
                 chop = document.build(doc, source, plan, settings, args.avoid_faces,
-                                      args.prefer_faces)
+                                      args.prefer_faces, layout, joints)
+                missing = layout.missing()
+                for component, reason in missing:
+                    print(f"chopper: {'warning: ' if args.allow_missing_connectors else ''}"
+                          f"cut {component.cut + 1}: a section of {component.area:.0f} mm² "
+                          f"near {_point(component.centre)} has no connector: {reason}",
+                          file=sys.stderr)
+                if missing and not args.allow_missing_connectors:
+                    raise UsageError(f"{len(missing)} cross-section part(s) cannot take a "
+                                     "connector (listed above); try a smaller "
+                                     "--min-connector-radius or --min-wall, --connector none, or "
+                                     "--allow-missing-connectors to write the pieces anyway")
                 _check_pieces(chop)
                 built = time.perf_counter()
                 files = export.write_pieces(chop, staging, mesh_step=args.step)
                 doc_name = export.file_stem(model.label) + ".FCStd"
                 doc.saveAs(os.path.join(staging, doc_name))
                 exported = time.perf_counter()
-                timings = {"search": searched - started, "cad": built - searched,
+                timings = {"search": searched - started, "connectors": placed - searched,
+                           "connector_sites": layout.seconds["sites"],
+                           "connector_annealing": layout.seconds["anneal"],
+                           "cad": built - placed,
                            "export": exported - built, "total": exported - started}
                 data = export.report(chop, args.input, files, timings, {
                     "document": doc_name, "search": {
@@ -244,17 +292,25 @@ def chop_command(args, say):
 def _check_pieces(chop):
     """Refuse to write pieces that are not what we promise: valid, fitting, conserving volume."""
     from .cad.document import pieces_of
-    from .cad.export import piece_valid, piece_volume, source_volume
+    from .cad.export import expected_volume, piece_valid, piece_volume
     pieces = pieces_of(chop)
+    issues = [issue for p in pieces for issue in p.ConnectorIssues]
+    if issues:
+        raise RuntimeError("; ".join(issues))
     bad = [p.Label for p in pieces if not piece_valid(p)]
     if bad:
         raise RuntimeError(f"{', '.join(bad)} is not a valid closed solid")
     too_big = [p.Label for p in pieces if not p.FitsPrinter]
     if too_big:
         raise RuntimeError(f"{', '.join(too_big)} does not fit the printer")
-    total, (expected, _) = sum(piece_volume(p) for p in pieces), source_volume(chop)
+    total, expected = sum(piece_volume(p) for p in pieces), expected_volume(chop)
     if abs(total - expected) > VOLUME_TOLERANCE * expected:
-        raise RuntimeError(f"pieces hold {total:.1f} mm³ but the input {expected:.1f} mm³")
+        raise RuntimeError(f"pieces hold {total:.1f} mm³ but should hold {expected:.1f} mm³ "
+                           "(the input's volume with the connectors' pegs and sockets)")
+
+
+def _point(p):
+    return "(" + ", ".join(f"{v:.1f}" for v in p) + ") mm"
 
 
 def _size(printer):

@@ -47,7 +47,7 @@ def independent_fit(piece, printer):
 
 
 def test_pieces_are_valid_fitting_and_conserve_volume(chopped, bracket):
-    from ChopperWorkbench.cad import document, shapes
+    from ChopperWorkbench.cad import document, export, shapes
     source, chop = chopped
     pieces = document.pieces_of(chop)
     assert len(pieces) >= 3                    # 500 x 120 x 420 mm cannot fit 200 mm in fewer
@@ -58,7 +58,11 @@ def test_pieces_are_valid_fitting_and_conserve_volume(chopped, bracket):
         assert max(piece.PrintExtents) <= 200.0 + 1e-6
         assert independent_fit(piece, PRINTER), piece.Label
     total = sum(shapes.precise_volume(p.Shape) for p in pieces)
-    assert total == pytest.approx(shapes.precise_volume(bracket), rel=1e-4)
+    connectors = document.connectors_of(chop)
+    assert connectors       # the default is pentagonal pegs
+    # each peg adds its volume, each socket (a clearance larger) takes a little more
+    assert total < shapes.precise_volume(bracket)
+    assert total == pytest.approx(export.expected_volume(chop), rel=1e-4)
     # the pieces do not overlap: pairwise common volume is nil
     for i, a in enumerate(pieces):
         for b in pieces[i + 1:]:
@@ -140,18 +144,23 @@ def test_object_without_a_solid_is_refused(doc, App):
 
 
 def test_editing_the_source_and_recomputing_updates_the_pieces(doc):
-    from ChopperWorkbench.cad import document
+    from ChopperWorkbench.cad import document, features
     box = doc.addObject("Part::Box", "Bar")
     box.Length, box.Width, box.Height = 450, 60, 60
     doc.recompute()
     chop = document.chop_selected(doc, box, SearchSettings(printer=PRINTER, beam_width=1,
                                                            plane_spacing=10))
     pieces = document.pieces_of(chop)
-    assert sum(p.Shape.Volume for p in pieces) == pytest.approx(450 * 60 * 60, rel=1e-9)
+    with_connectors = sum(features.Connector.volume_change(c)
+                          for c in document.connectors_of(chop))
+    assert with_connectors < 0              # sockets a clearance larger than their pegs
+    assert sum(p.Shape.Volume for p in pieces) == pytest.approx(450 * 60 * 60 + with_connectors,
+                                                                rel=1e-9)
     box.Width = 80
     doc.recompute()
-    assert sum(p.Shape.Volume for p in pieces) == pytest.approx(450 * 80 * 60, rel=1e-9)
-    assert all(p.FitsPrinter for p in pieces)
+    assert sum(p.Shape.Volume for p in pieces) == pytest.approx(450 * 80 * 60 + with_connectors,
+                                                                rel=1e-9)
+    assert all(p.FitsPrinter and not p.ConnectorIssues for p in pieces)
 
 
 def test_mesh_with_an_inner_void_becomes_a_hollow_solid(App, tmp_path):
@@ -186,12 +195,14 @@ def test_a_solid_far_from_the_origin_is_cut_right(doc, App):
     """Regression: the half-spaces were seeded by a plane face centred at the origin, which did
     not cover a part lying a diagonal away (corpus fandisk.obj lost a piece)."""
     import Part
-    from ChopperWorkbench.cad import document
+    from ChopperWorkbench.cad import document, export
     bar = doc.addObject("Part::Feature", "FarBar")
     bar.Shape = Part.makeBox(450, 60, 60, App.Vector(100, 3000, -2000))
     chop = document.chop_selected(doc, bar, SearchSettings(printer=PRINTER, beam_width=1,
                                                            plane_spacing=10))
     pieces = document.pieces_of(chop)
     assert len(pieces) == 3
-    assert sum(p.Shape.Volume for p in pieces) == pytest.approx(450 * 60 * 60, rel=1e-9)
+    assert sum(p.Shape.Volume for p in pieces) == pytest.approx(export.expected_volume(chop),
+                                                                rel=1e-6)
+    assert len(document.connectors_of(chop)) >= 2
     assert all(p.FitsPrinter and p.Shape.isValid() for p in pieces)

@@ -33,6 +33,8 @@ def read_back(out, App, printer):
     total = 0.0
     for piece in report["pieces"]:
         assert piece["fits"] is True and piece["valid"] is True
+        if piece.get("pin"):            # a dowel pin: a small piece of its own, not of the input
+            continue
         if piece["step"]:
             shape = Part.Shape()
             shape.read(os.path.join(out, piece["step"]))
@@ -50,7 +52,10 @@ def read_back(out, App, printer):
         assert np.all(extents <= np.array(printer) + 1e-3), (piece["name"], extents)
         assert os.path.getsize(os.path.join(out, piece["stl"])) > 84
         total += volume
-    assert total == pytest.approx(report["input"]["volume_mm3"], rel=1e-4)
+    # the input's volume, plus what each peg adds and each (slightly larger) socket takes
+    expected = report["input"]["volume_mm3"] + sum(c["volume_change_mm3"]
+                                                   for c in report["connectors"])
+    assert total == pytest.approx(expected, rel=1e-4)
     assert len(report["cuts"]) == len(report["pieces"]) - 1
     assert set(report["timings_s"]) >= {"search", "cad", "export", "total"}
     return report
@@ -62,12 +67,24 @@ def test_corpus_case_chops_into_fitting_valid_pieces(name, tmp_path, App):
     case = corpus_case(name)
     printer = tuple(float(v) for v in case["printer_mm"])
     out = tmp_path / "out"
+    thin = name == "moon_wrench.stl"       # 6 mm thick: no 2 mm peg has 1.2 mm walls in it
     code, stdout, stderr = chopper(case["path"], "--scale", case["scale"], "--printer",
-                                   "x".join(f"{v:g}" for v in printer), "--out", out)
+                                   "x".join(f"{v:g}" for v in printer), "--out", out,
+                                   *(["--allow-missing-connectors"] if thin else []))
     assert code == 0, stderr
     assert "step 1:" in stdout
     report = read_back(out, App, printer)
     assert len(report["pieces"]) >= 2
+    # every cross-section component has a connector, or is named with the reason it has none
+    joined = {c["component"] for c in report["connectors"]}
+    unexplained = [s for k, s in enumerate(report["sections"]) if k not in joined
+                   and not s["reason"]]
+    assert not unexplained
+    if thin:
+        assert report["sections_without_connector"]
+        assert all("too thin" in s["reason"] for s in report["sections_without_connector"])
+    else:
+        assert report["connectors"] and not report["sections_without_connector"]
     # the document reopens with working proxies and the same pieces
     doc = App.openDocument(str(out / report["document"]))
     try:
@@ -81,6 +98,17 @@ def test_corpus_case_chops_into_fitting_valid_pieces(name, tmp_path, App):
         assert all(p.FitsPrinter and "Invalid" not in p.State for p in pieces)
     finally:
         App.closeDocument(doc.Name)
+
+
+def test_thin_model_without_room_for_connectors_is_refused_with_the_way_out(tmp_path):
+    case = corpus_case("moon_wrench.stl")
+    out = tmp_path / "o"
+    code, _, stderr = chopper(case["path"], "--scale", case["scale"], "--printer", "200x200x200",
+                              "--out", out)
+    assert code == 2
+    assert len(stderr.strip().splitlines()) == 1
+    assert "--allow-missing-connectors" in stderr and "--connector none" in stderr
+    assert not out.exists()
 
 
 def test_model_that_fits_gives_one_piece_and_no_cuts(tmp_path, App):

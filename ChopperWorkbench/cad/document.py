@@ -10,6 +10,8 @@ import numpy as np
 
 import FreeCAD as App
 
+from ..core import connectors
+from ..core.connectors import ConnectorSettings
 from ..core.part import prepare_mesh
 from ..core.objectives import default_weights
 from ..core.problem import AVOID_PENALTY, PREFER_PENALTY
@@ -58,7 +60,7 @@ def plan_for(shape, settings, progress=None, should_stop=None, avoid=(), prefer=
     marks = seam_marks(shape, face_of, avoid, prefer)
     searched = dataclasses.replace(settings, printer=printer, face_penalty=marks)
     plan = search(mesh, searched, progress, should_stop)
-    return plan, {"triangles": int(len(mesh.faces)), "deflection_mm": deflection}
+    return plan, {"triangles": int(len(mesh.faces)), "deflection_mm": deflection}, mesh
 
 
 def plan_for_mesh(mesh, settings, progress=None, should_stop=None):
@@ -68,7 +70,7 @@ def plan_for_mesh(mesh, settings, progress=None, should_stop=None):
     searched = dataclasses.replace(settings,
                                    printer=tuple(np.asarray(settings.printer, float) - margin))
     plan = search(mesh, searched, progress, should_stop)
-    return plan, {"triangles": int(len(mesh.faces)), "deflection_mm": 0.0}
+    return plan, {"triangles": int(len(mesh.faces)), "deflection_mm": 0.0}, mesh
 
 
 def seam_marks(shape, face_of, avoid, prefer):
@@ -87,8 +89,10 @@ def seam_marks(shape, face_of, avoid, prefer):
     return marks
 
 
-def build(doc, source_obj, plan, settings, avoid=(), prefer=()):
-    """Add the Chop, its planes and its pieces for ``plan`` and recompute. Returns the Chop."""
+def build(doc, source_obj, plan, settings, avoid=(), prefer=(), layout=None, joints=None):
+    """Add the Chop, its planes, its pieces and (``layout``: a core.connectors.Layout made with
+    ConnectorSettings ``joints``) its connectors for ``plan``, and recompute. Connectors whose
+    B-rep check fails are removed again and their components say why. Returns the Chop."""
     added = []
     try:
         chop = _add(doc, added, "App::FeaturePython", "Chop", features.Chop)
@@ -104,6 +108,8 @@ def build(doc, source_obj, plan, settings, avoid=(), prefer=()):
         chop.AvoidSeams = [(source_obj, list(avoid))] if avoid else []
         chop.PreferSeams = [(source_obj, list(prefer))] if prefer else []
         chop.Plan = json.dumps(plan.to_dict())
+        if joints is not None:
+            _set_connector_settings(chop, joints)
         is_mesh = is_mesh_object(source_obj)
         box = source_obj.Mesh.BoundBox if is_mesh else source_obj.Shape.BoundBox
         size = 1.2 * box.DiagonalLength
@@ -115,8 +121,9 @@ def build(doc, source_obj, plan, settings, avoid=(), prefer=()):
             n = App.Vector(*cut.normal)
             plane.Placement = App.Placement(n * cut.offset, App.Rotation(features.Z, n))
             planes.append(plane)
+        pieces = {}
         for number, leaf in enumerate(plan.leaves, 1):
-            piece = (_add(doc, added, "Mesh::FeaturePython", "Piece", features.MeshPiece)
+            piece = pieces[leaf] = (_add(doc, added, "Mesh::FeaturePython", "Piece", features.MeshPiece)
                      if is_mesh else
                      _add(doc, added, "Part::FeaturePython", "Piece", features.Piece))
             piece.Label = f"Piece {number}"
@@ -126,10 +133,15 @@ def build(doc, source_obj, plan, settings, avoid=(), prefer=()):
             piece.Sides = [side for _, side in path]
             if leaf in plan.print_frames:
                 piece.SearchFrame = [float(v) for v in np.ravel(plan.print_frames[leaf])]
-        doc.recompute()
-        broken = [o.Label for o in added if "Invalid" in o.State or "Error" in o.State]
-        if broken:
-            raise ChopError(f"recompute failed for {', '.join(broken)}")
+        connectors = []
+        if layout is not None and layout.connectors:
+            connectors = _add_connectors(doc, added, chop, layout, planes, pieces)
+        _recompute(doc, added)
+        if layout is not None:
+            failed = _drop_failed_connectors(doc, added, connectors, pieces.values(), layout)
+            if failed:
+                _recompute(doc, added)
+            chop.Sections = json.dumps([c.to_dict() for c in layout.components])
         return chop
     except BaseException:
         for obj in reversed(added):
@@ -137,28 +149,108 @@ def build(doc, source_obj, plan, settings, avoid=(), prefer=()):
         raise
 
 
+def _recompute(doc, added):
+    doc.recompute()
+    broken = [o.Label for o in added if "Invalid" in o.State or "Error" in o.State]
+    if broken:
+        raise ChopError(f"recompute failed for {', '.join(broken)}")
+
+
+def _set_connector_settings(chop, joints):
+    chop.ConnectorType = joints.kind.capitalize()
+    chop.Circumradius, chop.MinCircumradius = joints.radius, joints.min_radius
+    chop.ConnectorLength = joints.full_length
+    chop.Clearance, chop.DepthClearance = joints.clearance, joints.depth_clearance
+    chop.MinWall, chop.Seed = joints.min_wall, int(joints.seed)
+
+
+# Connector sizes follow the Chop's through expressions; the scaled ones keep their scale.
+_FOLLOWED = {"Circumradius": "Circumradius", "Length": "ConnectorLength",
+             "Clearance": "Clearance", "DepthClearance": "DepthClearance",
+             "TipChamfer": "TipChamfer", "MinWall": "MinWall"}
+_SCALED = {"Circumradius", "Length"}
+
+
+def _add_connectors(doc, added, chop, layout, planes, pieces):
+    made = []
+    for number, joint in enumerate(layout.connectors, 1):
+        obj = _add(doc, added, "Part::FeaturePython", "Connector", features.Connector)
+        obj.Label = f"Connector {number}"
+        obj.Chop, obj.Cut, obj.Section = chop, planes[joint.cut], joint.component
+        obj.Male, obj.Female = pieces[joint.male], pieces[joint.female]
+        obj.Type = "Dowel" if chop.ConnectorType == "Dowel" else "Pentagon"
+        for prop, chop_prop in _FOLLOWED.items():
+            scale = joint.scale if prop in _SCALED and abs(joint.scale - 1) > 1e-9 else None
+            obj.setExpression(prop, f"{chop.Name}.{chop_prop}"
+                              + (f" * {scale:.6g}" if scale else ""))
+        obj.PlanePlacement = _on_plane(planes[joint.cut], joint.position, joint.axis)
+        for piece in (obj.Male, obj.Female):
+            piece.Connectors = piece.Connectors + [obj]
+        made.append(obj)
+    return made
+
+
+def _on_plane(plane, position, axis):
+    """A connector's placement in its cut plane's coordinates: at ``position`` (world), with +z
+    along ``axis`` (world: ± the plane's normal)."""
+    inverse = plane.Placement.inverse()
+    local = inverse.multVec(App.Vector(*position))
+    local.z = 0.0
+    flip = plane.Placement.Rotation.multVec(features.Z).dot(App.Vector(*axis)) < 0
+    rotation = App.Rotation(App.Vector(1, 0, 0), 180) if flip else App.Rotation()
+    return App.Placement(local, rotation)
+
+
+def _drop_failed_connectors(doc, added, connectors, pieces, layout):
+    """Remove the connectors the pieces' B-rep check refused; their components say why."""
+    failed = {}
+    for piece in pieces:
+        for issue in piece.ConnectorIssues:
+            failed.setdefault(issue.split(":")[0], issue)
+    by_label = {c.Label: (c, j) for c, j in zip(connectors, layout.connectors)}
+    for label, issue in failed.items():
+        obj, joint = by_label[label]
+        for piece in (obj.Male, obj.Female):
+            piece.Connectors = [c for c in piece.Connectors if c != obj]
+        layout.connectors.remove(joint)
+        component = layout.components[joint.component]
+        if not any(j.component == joint.component for j in layout.connectors):
+            component.reason = "the B-rep check refused its connector: " + issue.split(": ", 1)[1]
+        added.remove(obj)
+        doc.removeObject(obj.Name)
+    return bool(failed)
+
+
+def connectors_of(chop):
+    found = {o.Name: o for o in chop.InList if _is(o, features.Connector)}.values()
+    return sorted(found, key=lambda o: o.Name)
+
+
 def pieces_of(chop):
     """The chop's Piece objects in plan order."""
-    found = [o for o in chop.InList if _is(o, features.Piece)]
+    found = {o.Name: o for o in chop.InList if _is(o, features.Piece)}.values()
     return sorted(found, key=lambda o: o.Name)
 
 
 def planes_of(chop):
-    found = [o for o in chop.InList if _is(o, features.CutPlane)]
+    found = {o.Name: o for o in chop.InList if _is(o, features.CutPlane)}.values()
     return sorted(found, key=lambda o: o.Name)
 
 
-def chop_selected(doc, source_obj, settings=None, progress=None, should_stop=None):
-    """Chop a document object with the given (default: 200 mm cube printer) settings. Returns the
-    Chop; the source object is hidden in the GUI, never modified."""
-    # Until connectors are built the pieces are glued: no room for connectors is needed.
+def chop_selected(doc, source_obj, settings=None, progress=None, should_stop=None, joints=None):
+    """Chop a document object with the given (default: 200 mm cube printer) search settings and
+    ConnectorSettings (default: pentagonal pegs). Returns the Chop; the source object is hidden
+    in the GUI, never modified."""
+    joints = joints or ConnectorSettings()
     settings = settings or SearchSettings(printer=(200.0, 200.0, 200.0),
-                                          weights=default_weights(connector=False))
+                                          weights=default_weights(joints.kind != "none"),
+                                          connector_radius=min(joints.min_radius, joints.radius),
+                                          min_wall=joints.min_wall)
     started = time.perf_counter()
     repaired = None
     if is_mesh_object(source_obj):
         mesh, changes = source_mesh(source_obj)
-        plan, _ = plan_for_mesh(mesh, settings, progress, should_stop)
+        plan, info, mesh = plan_for_mesh(mesh, settings, progress, should_stop)
         if changes:  # the pieces are cut from a repaired copy; the user's mesh stays as it was
             from . import meshes
             App.Console.PrintWarning(f"Chopper: '{source_obj.Label}' repaired: "
@@ -167,20 +259,33 @@ def chop_selected(doc, source_obj, settings=None, progress=None, should_stop=Non
             repaired.Label = f"{source_obj.Label} (repaired)"
             repaired.Mesh = meshes.to_freecad(mesh)
     else:
-        plan, _ = plan_for(source_solid(source_obj), settings, progress, should_stop)
+        plan, info, mesh = plan_for(source_solid(source_obj), settings, progress, should_stop)
     try:
-        chop = build(doc, repaired or source_obj, plan, settings)
+        layout = connector_layout(mesh, plan, settings, joints, info["deflection_mm"])
+        chop = build(doc, repaired or source_obj, plan, settings, layout=layout, joints=joints)
     except BaseException:
         if repaired is not None:
             doc.removeObject(repaired.Name)
         raise
-    App.Console.PrintMessage(f"Chopper: {len(plan.leaves)} pieces in "
+    App.Console.PrintMessage(f"Chopper: {len(plan.leaves)} pieces, "
+                             f"{len(layout.connectors)} connectors in "
                              f"{time.perf_counter() - started:.1f} s\n")
+    for component, reason in layout.missing():
+        App.Console.PrintWarning(f"Chopper: cut {component.cut + 1}: a section of "
+                                 f"{component.area:.0f} mm² has no connector: {reason}\n")
     if App.GuiUp:
         for obj in (source_obj, repaired):
             if obj is not None:
                 obj.ViewObject.Visibility = False
     return chop
+
+
+def connector_layout(mesh, plan, settings, joints, deflection=0.0):
+    """Where the connectors go (core.connectors.layout) for a plan searched with ``settings``
+    on a mesh with chord error ``deflection``: pegs may not push a piece past the printer the
+    search fitted it in."""
+    printer = np.asarray(settings.printer, float) - 2 * deflection
+    return connectors.layout(mesh, plan, joints, printer=printer, margin=deflection)
 
 
 def _add(doc, added, kind, name, proxy_class):

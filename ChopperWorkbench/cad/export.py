@@ -4,6 +4,7 @@ Files go to a hidden staging folder beside the destination and are moved into pl
 every one is complete, so a failure never leaves a half-written output folder."""
 
 import contextlib
+import json
 import os
 import re
 import shutil
@@ -14,7 +15,7 @@ import Import
 import MeshPart
 
 from . import features, shapes
-from .document import pieces_of
+from .document import connectors_of, pieces_of, planes_of
 
 REPORT_SCHEMA = "chopper-report/1"
 STL_DEFLECTION_MM = 0.05
@@ -66,7 +67,8 @@ def write_pieces(chop, folder, mesh_step=False):
     from ..core import meshcut
     from . import meshes
     written = []
-    for piece in pieces_of(chop):
+    pins = [c for c in connectors_of(chop) if c.Type == "Dowel"]
+    for piece in pieces_of(chop) + pins:
         stem = file_stem(piece.Label)
         files = {"name": piece.Label, "step": None, "stl": stem + ".stl", "3mf": None}
         if isinstance(piece.Proxy, features.MeshPiece):
@@ -95,6 +97,13 @@ def piece_volume(piece):
     return shapes.precise_volume(piece.Shape)
 
 
+def expected_volume(chop):
+    """Volume (mm³) the pieces together must hold: the input's, plus what the pegs add, minus
+    what their (slightly larger) sockets and any dowel holes take away."""
+    return source_volume(chop)[0] + sum(features.Connector.volume_change(c)
+                                        for c in connectors_of(chop))
+
+
 def source_volume(chop):
     source = chop.Source
     if source.isDerivedFrom("Mesh::Feature"):
@@ -107,6 +116,7 @@ def report(chop, input_path, files, timings, extra=None):
     """The report.json dictionary (schema chopper-report/1) for a recomputed chop."""
     volume, box = source_volume(chop)
     plan = features.plan_of(chop)
+    planes = planes_of(chop)
     pieces = []
     by_name = {f["name"]: f for f in files}
     for piece in pieces_of(chop):
@@ -117,10 +127,30 @@ def report(chop, input_path, files, timings, extra=None):
                        "print_extents_mm": [extents.x, extents.y, extents.z],
                        "fits": bool(piece.FitsPrinter),
                        "valid": piece_valid(piece)})
+    for pin in (c for c in connectors_of(chop) if c.Type == "Dowel"):
+        pieces.append({**by_name.get(pin.Label, {"name": pin.Label}), "pin": True,
+                       "volume_mm3": shapes.precise_volume(pin.Shape), "valid": pin.Shape.isValid(),
+                       "fits": True})
+    joined = []
+    for c in connectors_of(chop):
+        placement = features.Connector.placement(c)
+        axis = placement.Rotation.multVec(features.Z)
+        joined.append({"name": c.Label, "cut": planes.index(c.Cut), "component": c.Section,
+                       "type": c.Type.lower(),
+                       **({"pin": c.Label} if c.Type == "Dowel" else {"male": c.Male.Label}),
+                       "female": c.Female.Label,
+                       "pieces": [c.Male.Label, c.Female.Label],
+                       "position_mm": list(placement.Base), "axis": list(axis),
+                       "circumradius_mm": c.Circumradius.Value, "length_mm": c.Length.Value,
+                       "clearance_mm": c.Clearance.Value,
+                       "depth_clearance_mm": c.DepthClearance.Value,
+                       "volume_change_mm3": features.Connector.volume_change(c)})
+    sections = json.loads(chop.Sections) if chop.Sections else []
+    label_of = dict(zip(plan.leaves, (p.Label for p in pieces_of(chop))))
+    for section in sections:
+        section["pieces"] = [label_of.get(section["below"]), label_of.get(section["above"])]
     cuts = []
-    for plane in sorted((o for o in chop.InList if isinstance(getattr(o, "Proxy", None),
-                                                             features.CutPlane)),
-                        key=lambda o: o.Name):
+    for plane in planes:
         normal, offset = features.CutPlane.plane(plane)
         cuts.append({"name": plane.Label, "normal": list(normal), "offset_mm": offset,
                      "piece": plane.Splits})
@@ -130,6 +160,9 @@ def report(chop, input_path, files, timings, extra=None):
             "printer_mm": features.Chop.printer(chop).tolist(),
             "pieces": pieces,
             "cuts": cuts,
+            "connectors": joined,
+            "sections": sections,
+            "sections_without_connector": [s for s in sections if s.get("reason")],
             "objective": {k: (None if v != v else v) for k, v in plan.objective.items()},
             "timings_s": timings,
             **(extra or {})}

@@ -3,8 +3,10 @@
 Documents store these classes by module path: ``ChopperWorkbench.cad.features.<Class>``. Never
 rename this module or the classes; if one must move, leave an alias here.
 
-Dependencies point one way so that FreeCAD sees no cycle: Piece → CutPlane → Chop → Source, and
-Piece → Chop. The tree nesting under the Chop is drawn by its view provider (claimChildren)."""
+Dependencies point one way so that FreeCAD sees no cycle: Piece → CutPlane → Chop → Source,
+Piece → Connector → CutPlane, Piece → Chop; a Connector's links to its two pieces are hidden links
+(outside the dependency graph), and its sizes follow the Chop's through expressions. The tree
+nesting under the Chop is drawn by its view provider (claimChildren)."""
 
 import json
 
@@ -13,7 +15,8 @@ import numpy as np
 import FreeCAD as App
 import Part
 
-from . import shapes
+from ..core import joints as core_joints
+from . import joints, shapes
 
 Z = App.Vector(0, 0, 1)
 
@@ -77,8 +80,24 @@ class Chop(Proxy):
         ("App::PropertyVector", "Upright", "Objectives", "Up direction as printed and used; (0,0,0): no structural analysis", None, 0),
         ("App::PropertyLinkSubList", "AvoidSeams", "Objectives", "Faces of the source where seams should not run", None, 0),
         ("App::PropertyLinkSubList", "PreferSeams", "Objectives", "Faces of the source where seams may run", None, 0),
+        ("App::PropertyEnumeration", "ConnectorType", "Connectors", "Joints on the cut faces", None, 0),
+        ("App::PropertyLength", "Circumradius", "Connectors", "Preferred connector circumradius (thin sections get smaller ones)", 5.0, 0),
+        ("App::PropertyLength", "MinCircumradius", "Connectors", "Smallest circumradius a thin section may take", 2.0, 0),
+        ("App::PropertyLength", "ConnectorLength", "Connectors", "How far a connector reaches into the mating piece", 10.0, 0),
+        ("App::PropertyLength", "Clearance", "Connectors", "Gap between peg and socket walls (per side)", 0.2, 0),
+        ("App::PropertyLength", "DepthClearance", "Connectors", "Gap at the bottom of a socket", 0.3, 0),
+        ("App::PropertyLength", "TipChamfer", "Connectors", "Chamfer on a peg's tip", 0.4, 0),
+        ("App::PropertyLength", "MinWall", "Connectors", "Material required around every socket", 1.2, 0),
+        ("App::PropertyInteger", "Seed", "Connectors", "Seed of the connector placement (annealing)", 0, 0),
         ("App::PropertyString", "Plan", "Result", "The search's plan (JSON)", None, 1),
+        ("App::PropertyString", "Sections", "Result", "Cross-section components and why any has no connector (JSON)", None, 1),
     )
+    CONNECTOR_TYPES = ["Pentagon", "Dowel", "None"]
+
+    def ensure_properties(self, obj):
+        super().ensure_properties(obj)
+        if not obj.getEnumerationsOfProperty("ConnectorType"):
+            obj.ConnectorType = self.CONNECTOR_TYPES
 
     def execute(self, obj):
         pass  # the search runs from a command, not on recompute: it would change the tree itself
@@ -126,10 +145,14 @@ class Piece(Proxy):
         ("App::PropertyBool", "FitsPrinter", "Print", "The piece fits the printer in PrintRotation", False, 1),
         ("App::PropertyVector", "PrintExtents", "Print", "Extents (mm) on the printer in PrintRotation", None, 1),
         ("App::PropertyRotation", "PrintRotation", "Print", "Rotation that lays the piece on the printer", None, 1),
+        ("App::PropertyLinkList", "Connectors", "Piece", "Connectors whose peg, socket or hole this piece carries", None, 1),
+        ("App::PropertyStringList", "ConnectorIssues", "Piece", "Connectors that break MinWall on this piece (empty: all good)", None, 1),
     )
 
     def execute(self, obj):
-        shape = shapes.cut_piece(obj.Chop.Source.Shape, self.steps(obj))
+        raw = shapes.cut_piece(obj.Chop.Source.Shape, self.steps(obj))
+        shape, issues = Connector.apply(raw, obj, obj.Connectors)
+        obj.ConnectorIssues = issues
         obj.Shape = shape
         self.set_pose(obj, shapes.print_pose(shape, Chop.printer(obj.Chop), self.known_frames(obj)))
 
@@ -158,6 +181,97 @@ class Piece(Proxy):
         return np.array([[m.A11, m.A12, m.A13], [m.A21, m.A22, m.A23], [m.A31, m.A32, m.A33]])
 
 
+class Connector(Proxy):
+    """One connector on a cut: a pentagonal peg on the Male piece in a socket of the Female piece,
+    or (Dowel) a pin (this object's shape, printed as a piece of its own) in a hole through both.
+    PlanePlacement is its place in its cut plane's coordinates (z = 0 on the plane, +z into the
+    female piece), so it follows the plane when the plane moves."""
+    TYPE = "Chopper::Connector"
+    PROPERTIES = (
+        ("App::PropertyLink", "Chop", "Connector", "The chop this connector belongs to", None, 1),
+        ("App::PropertyLink", "Cut", "Connector", "The cut plane it sits on", None, 1),
+        ("App::PropertyLinkHidden", "Male", "Connector", "The piece carrying the peg (dowel: the piece below)", None, 1),
+        ("App::PropertyLinkHidden", "Female", "Connector", "The piece carrying the socket", None, 1),
+        ("App::PropertyEnumeration", "Type", "Connector", "Pentagon (peg and socket) or Dowel (pin and holes)", None, 1),
+        ("App::PropertyInteger", "Section", "Connector", "Its cross-section component: index into the Chop's Sections", 0, 1),
+        ("App::PropertyPlacement", "PlanePlacement", "Connector", "Place on the cut plane, in the plane's coordinates", None, 0),
+        ("App::PropertyLength", "Circumradius", "Size", "Peg (or pin) circumradius", 5.0, 0),
+        ("App::PropertyLength", "Length", "Size", "How far it reaches into the mating piece", 10.0, 0),
+        ("App::PropertyLength", "Clearance", "Size", "Gap between peg and socket walls", 0.2, 0),
+        ("App::PropertyLength", "DepthClearance", "Size", "Gap at the bottom of the socket", 0.3, 0),
+        ("App::PropertyLength", "TipChamfer", "Size", "Chamfer on the peg's tip", 0.4, 0),
+        ("App::PropertyLength", "MinWall", "Size", "Material required around the socket", 1.2, 0),
+    )
+    TYPES = ["Pentagon", "Dowel"]
+
+    def ensure_properties(self, obj):
+        super().ensure_properties(obj)
+        if not obj.getEnumerationsOfProperty("Type"):
+            obj.Type = self.TYPES
+
+    def execute(self, obj):
+        size = self.size(obj)
+        prism = (core_joints.pin(size.radius, size.length, size.chamfer) if size.kind == "dowel"
+                 else core_joints.peg(size.radius, size.length, size.chamfer, base=0.0))
+        obj.Placement = self.placement(obj)
+        obj.Shape = joints.placed(prism, obj.Placement)
+
+    @staticmethod
+    def placement(obj):
+        return obj.Cut.Placement.multiply(obj.PlanePlacement)
+
+    @staticmethod
+    def size(obj):
+        return core_joints.Size(obj.Type.lower(), obj.Circumradius.Value, obj.Length.Value,
+                                obj.Clearance.Value, obj.DepthClearance.Value,
+                                obj.TipChamfer.Value, obj.MinWall.Value)
+
+    @staticmethod
+    def role(obj, piece):
+        if obj.Type == "Dowel":
+            return "above" if obj.Female == piece else "below"
+        return "male" if obj.Male == piece else "female"
+
+    @staticmethod
+    def tools(piece, connectors):
+        """Per connector of the piece: (connector, placement, size, core.joints.tools(...))."""
+        return [(c, Connector.placement(c), Connector.size(c),
+                 core_joints.tools(Connector.size(c), Connector.role(c, piece))) for c in connectors]
+
+    @staticmethod
+    def apply(raw, piece, connectors):
+        """The piece's shape with its pegs fused and its sockets or holes cut, and the problems
+        found on the B-rep: a socket (or hole) without MinWall of this piece's material around
+        it, or a peg whose footprint is not on this piece's face."""
+        fuse, cut, issues = [], [], []
+        for c, place, size, (adds, takes, check, what) in Connector.tools(piece, connectors):
+            fuse += [joints.placed(p, place) for p in adds]
+            cut += [joints.placed(p, place) for p in takes]
+            check = joints.placed(check, place)
+            outside = check.cut(raw).Volume
+            if outside > 1e-4 * check.Volume:
+                issues.append(_issue(c, what, size, outside))
+        shape = raw
+        if fuse:
+            shape = shape.fuse(fuse)
+        if cut:
+            shape = shape.cut(cut)
+        if fuse or cut:
+            solids = shape.Solids
+            shape = solids[0] if len(solids) == 1 else Part.makeCompound(solids)
+        return shape, issues
+
+    @staticmethod
+    def volume_change(obj):
+        """Volume (mm³) this connector adds to the pieces it joins (see core.joints)."""
+        return core_joints.volume_change(Connector.size(obj))
+
+
+def _issue(connector, what, size, outside):
+    return (f"{connector.Label}: {what} has less than {size.wall:g} mm of material around it "
+            f"({outside:.2f} mm³ of its envelope is outside the piece)")
+
+
 class MeshPiece(Piece):
     """A piece of a mesh source (Mesh::FeaturePython): the source mesh cut by its cell with exact
     mesh booleans (manifold3d), never through a B-rep."""
@@ -167,9 +281,22 @@ class MeshPiece(Piece):
         from ..core import meshcut, obb
         from . import meshes
         piece = meshcut.cut_cell(meshes.to_trimesh(obj.Chop.Source.Mesh), self.steps(obj))
+        tools = Connector.tools(obj, obj.Connectors)
+        matrices = [_matrix(place) for _, place, _, _ in tools]
+        piece, outside = meshcut.join(
+            piece, [(p, m) for (_, _, _, t), m in zip(tools, matrices) for p in t[0]],
+            [(p, m) for (_, _, _, t), m in zip(tools, matrices) for p in t[1]],
+            [(t[2], m) for (_, _, _, t), m in zip(tools, matrices)])
+        obj.ConnectorIssues = [_issue(c, t[3], size, volume) for (c, _, size, t), (volume, total)
+                               in zip(tools, outside) if volume > 1e-4 * total]
         obj.Mesh = meshes.to_freecad(piece)
         self.set_pose(obj, obb.print_pose(piece.vertices, Chop.printer(obj.Chop),
                                           self.known_frames(obj)))
+
+
+def _matrix(placement):
+    """(4, 4) numpy matrix of a FreeCAD placement."""
+    return np.array(placement.toMatrix().A, float).reshape(4, 4)
 
 
 def plan_of(chop):

@@ -453,6 +453,51 @@ def cut_cell(mesh, steps):
     return piece
 
 
+CIRCLE_SEGMENTS = 48
+
+
+def prism_manifold(prism, matrix):
+    """A manifold3d solid of a core.joints.Prism placed by ``matrix`` (4, 4). A circle becomes the
+    inscribed polygon of CIRCLE_SEGMENTS sides, for pins and holes alike, so the gap between a
+    pin and its hole stays the clearance (times cos(π/48) at the flats)."""
+    import manifold3d
+    sides = prism.sides or CIRCLE_SEGMENTS
+    angles = 2 * np.pi * np.arange(sides) / sides
+    ring = np.stack([np.cos(angles), np.sin(angles), np.zeros(sides)], axis=1)
+    c = prism.chamfer
+    bevel = c / np.cos(np.pi / sides) if prism.sides else c
+    levels = [(prism.z0 + (c if prism.both_ends else 0.0), prism.radius),
+              (prism.z1 - c, prism.radius)]
+    if c > 0:
+        levels.append((prism.z1, prism.radius - bevel))
+        if prism.both_ends:
+            levels.append((prism.z0, prism.radius - bevel))
+    points = np.vstack([ring * r + [0.0, 0.0, z] for z, r in levels])
+    solid = manifold3d.Manifold.hull_points(np.ascontiguousarray(points))
+    return solid.transform(np.ascontiguousarray(np.asarray(matrix, float)[:3, :4]))
+
+
+def join(mesh, fuse, cut, checks):
+    """The closed ``mesh`` with the tools of ``fuse`` added and ``cut`` taken away, each tool a
+    (core.joints.Prism, matrix (4, 4)); and for each of ``checks`` (same form) the volume of the
+    check solid outside the mesh before the booleans, with its own volume: [(outside, total)]."""
+    if not fuse and not cut and not checks:
+        return mesh, []
+    solid = to_manifold(mesh)
+    outside = []
+    for prism, matrix in checks:
+        check = prism_manifold(prism, matrix)
+        outside.append(((check - solid).volume(), check.volume()))
+    for prism, matrix in fuse:
+        solid = solid + prism_manifold(prism, matrix)
+    for prism, matrix in cut:
+        solid = solid - prism_manifold(prism, matrix)
+    joined = from_manifold(solid)
+    if not joined.is_watertight:
+        raise RuntimeError("the piece came out open after adding its connectors")
+    return joined, outside
+
+
 # ---------------------------------------------------------------------------------------------
 # Files
 

@@ -15,6 +15,8 @@ from scipy.spatial import ConvexHull, QhullError
 DEFAULT_WEIGHTS = {"part": 1.0, "util": 0.05, "connector": 1.0, "fragility": 1.0, "seam": 0.1,
                    "symmetry": 0.25, "structure": 0.0}
 CONNECTOR_RATIO_LIMIT = 10.0        # T_c of eq. 4
+MISSING_CONNECTOR_COST = 100.0      # f_connector of a section too thin for any connector, when
+                                    # the user allows it (else ∞): worse than 100 extra parts
 
 
 def default_weights(connector=True, upright=False):
@@ -185,11 +187,19 @@ class Connector(Objective):
                             record.points[side], keep[side], record.cell_area, radius,
                             record.normal))
         worst[sections.missed[b.rows]] = np.inf    # a component too thin to sample
-        return np.where(np.isinf(worst), np.inf, np.maximum(worst - CONNECTOR_RATIO_LIMIT, 0.0))
+        return _connector_value(problem, worst)
 
     def tree(self, problem, tree):
-        worst = tree.state.connector_worst_outside(None, tree)
-        return np.inf if np.isinf(worst) else max(worst - CONNECTOR_RATIO_LIMIT, 0.0)
+        return float(_connector_value(problem, np.array([
+            tree.state.connector_worst_outside(None, tree)]))[0])
+
+
+def _connector_value(problem, worst):
+    """max(A/a − T_c, 0) from the worst ratio; a component without a feasible site (ratio ∞)
+    rejects the cut, or, when connectors may be missing, costs MISSING_CONNECTOR_COST so
+    that cuts leaving every section a connector still win."""
+    missing = np.inf if problem.connectors_required else MISSING_CONNECTOR_COST
+    return np.where(np.isinf(worst), missing, np.maximum(worst - CONNECTOR_RATIO_LIMIT, 0.0))
 
 
 def component_ratio(points, feasible, cell_area, radius, normal):

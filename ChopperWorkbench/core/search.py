@@ -137,10 +137,13 @@ def _rejection_advice(problem, rejections):
                         sorted(rejections.items(), key=lambda kv: -kv[1]) if count)
     hints = []
     radius = problem.connector_radius
-    if rejections.get("connector") or rejections.get("fragility"):
-        hints.append(f"a smaller --connector-radius than {radius:g} mm (a connector must fit "
-                     f"every cross-section, and fins thinner than {problem.fragility_tau:g} mm "
-                     "are refused)")
+    if rejections.get("connector"):
+        hints.append(f"a smaller --min-connector-radius than {radius:g} mm (a connector must "
+                     "fit every cross-section), --allow-missing-connectors (glue where none "
+                     "fits) or --connector none")
+    if rejections.get("fragility"):
+        hints.append(f"a smaller --min-connector-radius (fins thinner than "
+                     f"{problem.fragility_tau:g} mm = 3 × it are refused)")
     hints.append("a finer --plane-spacing")
     return (f"every candidate cut was rejected ({counted or 'no plane cuts the part'}); try "
             + ", or ".join(hints))

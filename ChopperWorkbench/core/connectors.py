@@ -1,0 +1,429 @@
+"""Where the connectors go (paper §3.3): after the search, every connected component of every
+cross-section gets candidate sites, and simulated annealing (core.anneal) picks a subset.
+
+A component here is exact: the plane's section of the input mesh (shapely polygons), clipped to
+the cell of the part the plane cut, and split by the later cuts into the regions where one leaf
+lies below and one above. A connector joins exactly those two leaves.
+
+Sizes suit the section: each component takes the largest connector of a ladder from the
+preferred circumradius down to the smallest allowed that has a site where it fits: the socket
+(or dowel hole) enclosed by ``min_wall`` of material on every side, checked in the plane against
+the exact section and in depth against the input's distance field (with one pitch of margin for
+the field's error). The B-rep pieces are checked again after they are built (cad side)."""
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+from scipy.spatial import cKDTree
+from shapely.geometry import Polygon
+
+from . import anneal, joints
+from .candidates import plane_axes
+from .plan import ABOVE, BELOW
+
+KINDS = ("pentagon", "dowel", "none")
+SIZE_STEP = 0.8              # each rung of the size ladder is this much smaller than the last
+MAX_SITES = 2000             # per component: a finer grid adds time, not better placements
+
+
+@dataclass
+class ConnectorSettings:
+    kind: str = "pentagon"          # pentagon (peg + socket) | dowel (holes + pin) | none
+    radius: float = 5.0             # preferred circumradius, mm
+    min_radius: float = 2.0         # the smallest a thin section may shrink it to, mm
+    length: float = None            # how far it reaches into the mating piece; default 2 × radius
+    clearance: float = 0.2          # radial gap between peg and socket walls, mm
+    depth_clearance: float = 0.3    # gap at the socket's bottom, mm
+    min_wall: float = 1.2           # material around every socket, mm
+    seed: int = 0
+
+    def validate(self):
+        if self.kind not in KINDS:
+            raise ValueError(f"unknown connector type '{self.kind}'; use one of {', '.join(KINDS)}")
+        for name in ("radius", "min_radius", "min_wall"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"connector {name.replace('_', ' ')} must be a positive length")
+        if self.length is not None and not self.length > 0:
+            raise ValueError("connector length must be a positive length")
+        if self.clearance < 0 or self.depth_clearance < 0:
+            raise ValueError("clearances cannot be negative")
+
+    @property
+    def full_length(self):
+        return float(self.length if self.length else 2.0 * self.radius)
+
+    def scales(self):
+        """Sizes tried, as fractions of (radius, length): 1, 0.8, 0.64 … down to min_radius."""
+        smallest = min(self.min_radius, self.radius) / self.radius
+        ladder = []
+        s = 1.0
+        while s > smallest * (1 + 1e-9):
+            ladder.append(s)
+            s *= SIZE_STEP
+        return ladder + [smallest]
+
+    def hole_radius(self, radius):
+        """Circumradius of the socket/hole for a connector of circumradius ``radius``."""
+        make = joints.hole if self.kind == "dowel" else joints.socket
+        return make(radius, 1.0, self.clearance, self.depth_clearance).radius
+
+
+@dataclass
+class Component:
+    """One connected component of one cross-section, between leaf ``below`` and leaf ``above``."""
+    cut: int
+    below: int
+    above: int
+    area: float                 # mm²
+    centre: np.ndarray          # (3,) a point inside it, mm
+    scale: float = None         # chosen size as a fraction of the preferred; None: none fits
+    reason: str = None          # why it has no connector
+    polygon: Polygon = field(default=None, repr=False)   # in the plane's (u, v) coordinates
+
+    def to_dict(self):
+        return {"cut": self.cut, "below": self.below, "above": self.above,
+                "area_mm2": self.area, "centre_mm": [float(c) for c in self.centre],
+                "scale": self.scale, "reason": self.reason}
+
+
+@dataclass
+class Connector:
+    """One connector: its base centre on the cut plane and its axis, from the male (peg) piece
+    into the female (socket) piece. For a dowel both pieces hold a hole; ``male`` is the below
+    one by convention."""
+    cut: int
+    component: int              # index into Layout.components
+    position: np.ndarray        # (3,) mm, on the plane
+    axis: np.ndarray            # (3,) unit, ± the cut's normal
+    male: int                   # leaf numbers
+    female: int
+    scale: float                # circumradius = scale × preferred radius, length likewise
+
+    def to_dict(self):
+        return {"cut": self.cut, "component": self.component,
+                "position_mm": [float(c) for c in self.position],
+                "axis": [float(c) for c in self.axis], "male": self.male,
+                "female": self.female, "scale": self.scale}
+
+
+@dataclass
+class Layout:
+    components: list
+    connectors: list
+    seconds: dict               # {"sites": s, "anneal": s}
+
+    def missing(self):
+        """Components with no connector, and why: [(Component, reason)]."""
+        joined = {c.component for c in self.connectors}
+        return [(c, c.reason or "the placement left it without a connector")
+                for k, c in enumerate(self.components) if k not in joined]
+
+
+def layout(mesh, plan, settings, printer=None, field=None, margin=0.0):
+    """Connectors for a plan: ``mesh`` the closed input (mm), ``settings`` ConnectorSettings,
+    ``printer`` (3,) mm the pieces must still fit with their pegs (None: not checked), ``field``
+    a DistanceField of the mesh (built here when not given), ``margin`` how far (mm) the real
+    surface may be from the mesh's (a B-rep's tessellation error). Returns a Layout."""
+    settings.validate()
+    started = time.perf_counter()
+    components = cross_sections(mesh, plan)
+    if settings.kind == "none" or not components:
+        return Layout(components, [], {"sites": 0.0, "anneal": 0.0})
+    if field is None:
+        from .fields import DistanceField
+        extent = np.ptp(mesh.bounds, axis=0)
+        smallest = min(settings.min_radius, settings.radius)
+        pitch = min(extent.max() / 160, extent.min() / 24, (smallest + settings.min_wall) / 3)
+        field = DistanceField.from_mesh(mesh, pitch, max_voxels=6_000_000)
+    boxes = (_leaf_boxes(mesh, plan) if printer is not None and settings.kind == "pentagon"
+             else None)
+    sites = [_sites(plan, c, settings, field, margin, boxes, printer) for c in components]
+    sited = time.perf_counter()
+    positions = np.vstack([s[0] for s in sites] + [np.empty((0, 3))])
+    axes = np.vstack([s[1] for s in sites] + [np.empty((0, 3))])
+    owner = np.concatenate([np.full(len(s[0]), k) for k, s in enumerate(sites)] + [[]]).astype(int)
+    scale = np.array([c.scale or 0.0 for c in components])
+    radius = scale * settings.radius
+    length = scale * settings.full_length
+    reach = _reach(settings, length[owner])
+    envelope = settings.hole_radius(radius[owner]) + 0.5 * settings.min_wall
+    pairs = interfering_pairs(positions, axes, reach, envelope)
+    area = np.array([c.area for c in components])
+    chosen = anneal.place(positions, owner, radius, area, pairs, seed=settings.seed)
+    connectors = []
+    for i in chosen:
+        c = components[owner[i]]
+        female_above = axes[i] @ _normal(plan, c.cut) > 0
+        connectors.append(Connector(
+            c.cut, int(owner[i]), positions[i], axes[i],
+            male=c.below if female_above else c.above,
+            female=c.above if female_above else c.below, scale=float(c.scale)))
+    for k, c in enumerate(components):
+        if c.scale is not None and not any(j.component == k for j in connectors):
+            c.reason = "every site interferes with a connector of another cut"
+    return Layout(components, connectors,
+                  {"sites": sited - started, "anneal": time.perf_counter() - sited})
+
+
+def _normal(plan, k):
+    return np.asarray(plan.cuts[k].normal, float)
+
+
+def _reach(settings, length):
+    """(t0, t1) along the axis that a connector occupies (its socket or holes), mm."""
+    depth = length + settings.depth_clearance
+    if settings.kind == "dowel":
+        return np.stack([-depth, depth], axis=-1)
+    return np.stack([np.zeros_like(depth), depth], axis=-1)
+
+
+def cross_sections(mesh, plan):
+    """The components of every cut's cross-section, split by the later cuts: [Component]."""
+    components = []
+    for k, cut in enumerate(plan.cuts):
+        normal = np.asarray(cut.normal, float)
+        axes = plane_axes(normal)
+        section = _section_polygons(mesh, normal, cut.offset, axes)
+        if section.is_empty:
+            continue
+        extent = 4.0 * float(np.linalg.norm(np.ptp(mesh.bounds, axis=0))) + 1.0
+        section = _clip(section, plan_cell(plan, cut.part), normal, cut.offset, axes, extent)
+        below, above = _leaves_under(plan, k, BELOW), _leaves_under(plan, k, ABOVE)
+        for low, low_steps in below:
+            low_region = _clip(section, low_steps, normal, cut.offset, axes, extent)
+            if low_region.is_empty:
+                continue
+            for high, high_steps in above:
+                region = _clip(low_region, high_steps, normal, cut.offset, axes, extent)
+                for polygon in _polygons(region):
+                    if polygon.area <= 1e-9 * max(section.area, 1e-12):
+                        continue
+                    point = polygon.representative_point()
+                    centre = cut.offset * normal + point.x * axes[0] + point.y * axes[1]
+                    components.append(Component(k, low, high, float(polygon.area), centre,
+                                                polygon=polygon))
+    return components
+
+
+def plan_cell(plan, part):
+    """[(normal, offset, side)] bounding a part of the plan."""
+    return [(plan.cuts[k].normal, plan.cuts[k].offset, side) for k, side in plan.path(part)]
+
+
+def _leaves_under(plan, k, side):
+    """[(leaf, steps below cut k)] of the leaves on one side of cut k."""
+    found = []
+    for leaf in plan.leaves:
+        path = plan.path(leaf)
+        if (k, side) in path:
+            later = path[path.index((k, side)) + 1:]
+            found.append((leaf, [(plan.cuts[j].normal, plan.cuts[j].offset, s) for j, s in later]))
+    return found
+
+
+def _section_polygons(mesh, normal, offset, axes):
+    """The cross-section n·x = offset of the mesh as shapely (Multi)Polygon in (u, v)."""
+    path = mesh.section(plane_origin=offset * normal, plane_normal=normal)
+    if path is None:
+        return Polygon()
+    to_plane = np.eye(4)
+    to_plane[:3, :3] = np.vstack([axes, normal])
+    to_plane[2, 3] = -offset
+    planar, _ = path.to_2D(to_2D=to_plane, check=False)
+    polygons = list(planar.polygons_full)
+    return shapely.union_all(polygons) if polygons else Polygon()
+
+
+def _clip(region, steps, normal, offset, axes, extent):
+    """The region of plane (normal, offset) on the kept side of each step's plane."""
+    origin = offset * normal
+    for n_s, d_s, side in steps:
+        n_s = np.asarray(n_s, float)
+        a, b = side * (n_s @ axes[0]), side * (n_s @ axes[1])
+        c = side * (n_s @ origin - d_s)              # kept: a u + b v + c >= 0
+        norm = math.hypot(a, b)
+        if norm < 1e-9:                              # a parallel plane: all or nothing
+            if c < 0:
+                return Polygon()
+            continue
+        a, b, c = a / norm, b / norm, c / norm
+        foot = np.array([-a * c, -b * c])            # the line's point nearest the origin
+        along = np.array([-b, a])
+        inward = np.array([a, b])
+        corners = [foot - extent * along, foot + extent * along,
+                   foot + extent * along + 2 * extent * inward,
+                   foot - extent * along + 2 * extent * inward]
+        region = region.intersection(Polygon(corners))
+        if region.is_empty:
+            return region
+    return region
+
+
+def _polygons(region):
+    if region.is_empty:
+        return []
+    if region.geom_type == "Polygon":
+        return [region]
+    return [g for g in getattr(region, "geoms", []) if g.geom_type == "Polygon"]
+
+
+def _sites(plan, component, settings, field, margin=0.0, boxes=None, printer=None):
+    """Candidate sites of one component at the largest size that fits it: (positions (s, 3),
+    axes (s, 3)), and component.scale / reason set. Each site's axis points into the piece that
+    holds the socket: the one above when both could. With ``boxes`` (see _leaf_boxes), a peg
+    must also leave its piece fitting the printer."""
+    k = component.cut
+    cut = plan.cuts[k]
+    normal = np.asarray(cut.normal, float)
+    axes = plane_axes(normal)
+    polygon = component.polygon
+    empty = np.empty((0, 3)), np.empty((0, 3))
+    u, v = _grid(polygon, settings.radius)
+    if not len(u):
+        component.reason = "the section is too small to sample"
+        return empty
+    too_big = False     # some site had room, but its peg would not let the piece fit the printer
+    points = cut.offset * normal + u[:, None] * axes[0] + v[:, None] * axes[1]
+    edge = shapely.distance(polygon.boundary, shapely.points(u, v))
+    cells = {BELOW: _leaf_cell(plan, component.below, k), ABOVE: _leaf_cell(plan, component.above, k)}
+    widest = float(edge.max())
+    for scale in settings.scales():
+        r = scale * settings.radius
+        hole = settings.hole_radius(r)
+        needed = hole + settings.min_wall + margin
+        fits_plane = edge >= needed
+        if not fits_plane.any():
+            continue
+        t1 = scale * settings.full_length + settings.depth_clearance
+        ok = {}
+        for side in (ABOVE, BELOW):
+            ok[side] = fits_plane.copy()
+            # A socket reaches t1 into one side; a dowel's holes reach t1 into both.
+            for t in np.linspace(0.0, t1, int(np.ceil(t1 / (0.5 * hole))) + 1):
+                if ok[side].any():
+                    where = points[ok[side]] + (side * t) * normal
+                    depth = _depth(field, cells[side], where) - field.pitch
+                    ok[side][ok[side]] = depth >= needed
+            if boxes is not None and ok[side].any():   # the peg sticks out of the other piece
+                male = component.below if side == ABOVE else component.above
+                too_big = True
+                ok[side][ok[side]] = _peg_fits(boxes[male], points[ok[side]], side * normal,
+                                               axes, r, t1 - settings.depth_clearance, printer)
+        if settings.kind == "dowel":
+            usable = ok[ABOVE] & ok[BELOW]
+            direction = np.ones(len(points))
+        else:
+            usable = ok[ABOVE] | ok[BELOW]
+            direction = np.where(ok[ABOVE], 1.0, -1.0)
+        if usable.any():
+            component.scale = float(scale)
+            return points[usable], direction[usable, None] * normal
+    smallest = min(settings.min_radius, settings.radius)
+    component.reason = ("a peg here would make its piece too big for the printer (try "
+                        "--connector dowel)" if too_big else
+                        f"too thin for a connector of circumradius {smallest:g} mm with "
+                        f"{settings.min_wall:g} mm walls (widest inscribed radius "
+                        f"{widest:.1f} mm)" if widest < settings.hole_radius(smallest)
+                        + settings.min_wall else
+                        f"no room behind the section for a socket {smallest:g} mm across and "
+                        f"{smallest / settings.radius * settings.full_length:g} mm deep")
+    return empty
+
+
+def _leaf_boxes(mesh, plan):
+    """{leaf: (frame (3, 3), low (3,), high (3,))}: each piece's box in the frame the search
+    fitted it in."""
+    from . import meshcut, obb
+    boxes = {}
+    for leaf, piece in meshcut.cut_pieces(mesh, plan).items():
+        frame = plan.print_frames.get(leaf)
+        if frame is None:
+            frame = obb.minimum_obb_frame(piece.vertices)
+        projected = piece.vertices @ np.asarray(frame, float).T
+        boxes[leaf] = (np.asarray(frame, float), projected.min(axis=0), projected.max(axis=0))
+    return boxes
+
+
+def _peg_fits(box, points, axis, plane_axes_, radius, length, printer):
+    """(s,) whether the piece still fits the printer with a peg of this size standing on each
+    point along ``axis``: its tip's circle must not push the piece's box past the printer."""
+    from . import obb
+    frame, low, high = box
+    angles = np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    ring = radius * (np.cos(angles)[:, None] * plane_axes_[0] + np.sin(angles)[:, None]
+                     * plane_axes_[1])                                     # (12, 3)
+    tips = points[:, None, :] + length * axis + ring[None]                 # (s, 12, 3)
+    projected = tips @ frame.T
+    extents = (np.maximum(high, projected.max(axis=1))
+               - np.minimum(low, projected.min(axis=1)))
+    return obb.theta(extents, printer)[0] == 1
+
+
+def _grid(polygon, radius):
+    """Grid points (u, v) inside the polygon: spacing fine enough for a few sites across a small
+    section, at most MAX_SITES."""
+    lo_u, lo_v, hi_u, hi_v = polygon.bounds
+    spacing = min(0.5 * radius, math.sqrt(polygon.area) / 6)
+    spacing = max(spacing, math.sqrt(polygon.area / MAX_SITES), 1e-3)
+    u = np.arange(lo_u + 0.5 * spacing, hi_u, spacing)
+    v = np.arange(lo_v + 0.5 * spacing, hi_v, spacing)
+    uu, vv = (a.ravel() for a in np.meshgrid(u, v, indexing="ij"))
+    inside = shapely.contains_xy(polygon, uu, vv)
+    return uu[inside], vv[inside]
+
+
+def _leaf_cell(plan, leaf, k):
+    """The leaf's cell planes other than cut k (the socket opens onto cut k's face)."""
+    return [(plan.cuts[j].normal, plan.cuts[j].offset, s) for j, s in plan.path(leaf) if j != k]
+
+
+def _depth(field, cell, points):
+    depth = field.distance(points)
+    for normal, offset, side in cell:
+        depth = np.minimum(depth, side * (points @ np.asarray(normal, float) - offset))
+    return depth
+
+
+def interfering_pairs(positions, axes, reach, envelope):
+    """Pairs (p, 2) of sites whose connectors would overlap: each occupies the capsule around
+    its axis from reach[:, 0] to reach[:, 1] (mm along the axis from the base) with radius
+    ``envelope`` (half a wall included, so two touching envelopes leave one wall between)."""
+    n = len(positions)
+    if n < 2:
+        return np.empty((0, 2), int)
+    start = positions + reach[:, :1] * axes
+    end = positions + reach[:, 1:] * axes
+    middle = 0.5 * (start + end)
+    half = 0.5 * np.linalg.norm(end - start, axis=1)
+    bound = 2 * float((half + envelope).max())
+    pairs = cKDTree(middle).query_pairs(bound, output_type="ndarray")
+    if not len(pairs):
+        return np.empty((0, 2), int)
+    i, j = pairs[:, 0], pairs[:, 1]
+    distance = segment_distance(start[i], end[i], start[j], end[j])
+    return pairs[distance < envelope[i] + envelope[j]]
+
+
+def segment_distance(p0, p1, q0, q1):
+    """Distance (k,) between segments p0-p1 and q0-q1 (k, 3) each."""
+    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
+    a = np.einsum("ij,ij->i", d1, d1)
+    e = np.einsum("ij,ij->i", d2, d2)
+    f = np.einsum("ij,ij->i", d2, r)
+    c = np.einsum("ij,ij->i", d1, r)
+    b = np.einsum("ij,ij->i", d1, d2)
+    denominator = a * e - b * b
+    tiny = 1e-12
+    s = np.where(denominator > tiny, np.clip((b * f - c * e) / np.maximum(denominator, tiny), 0, 1),
+                 0.0)
+    t = np.where(e > tiny, (b * s + f) / np.maximum(e, tiny), 0.0)
+    # Clamp t, then recompute s for the clamped t.
+    t_clamped = np.clip(t, 0.0, 1.0)
+    s = np.where(t != t_clamped,
+                 np.where(a > tiny, np.clip((b * t_clamped - c) / np.maximum(a, tiny), 0, 1), 0.0),
+                 s)
+    closest = (p0 + s[:, None] * d1) - (q0 + t_clamped[:, None] * d2)
+    return np.linalg.norm(closest, axis=1)
