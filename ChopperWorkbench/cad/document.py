@@ -136,12 +136,15 @@ def build(doc, source_obj, plan, settings, avoid=(), prefer=(), layout=None, joi
         connectors = []
         if layout is not None and layout.connectors:
             connectors = _add_connectors(doc, added, chop, layout, planes, pieces)
-        _recompute(doc, added)
+        # The Chop's properties are all set before each recompute: setting one afterwards would
+        # leave the Chop touched, and the next recompute would redo every piece.
         if layout is not None:
-            failed = _drop_failed_connectors(doc, added, connectors, pieces.values(), layout)
-            if failed:
-                _recompute(doc, added)
-            chop.Sections = json.dumps([c.to_dict() for c in layout.components])
+            chop.Sections = _sections_json(layout)
+        _recompute(doc, added)
+        if layout is not None and _drop_failed_connectors(doc, added, connectors,
+                                                          pieces.values(), layout):
+            chop.Sections = _sections_json(layout)
+            _recompute(doc, added)
         return chop
     except BaseException:
         for obj in reversed(added):
@@ -154,6 +157,10 @@ def _recompute(doc, added):
     broken = [o.Label for o in added if "Invalid" in o.State or "Error" in o.State]
     if broken:
         raise ChopError(f"recompute failed for {', '.join(broken)}")
+
+
+def _sections_json(layout):
+    return json.dumps([c.to_dict() for c in layout.components])
 
 
 def _set_connector_settings(chop, joints):
@@ -179,6 +186,8 @@ def _add_connectors(doc, added, chop, layout, planes, pieces):
         obj.Chop, obj.Cut, obj.Section = chop, planes[joint.cut], joint.component
         obj.Male, obj.Female = pieces[joint.male], pieces[joint.female]
         obj.Type = "Dowel" if chop.ConnectorType == "Dowel" else "Pentagon"
+        if App.GuiUp and obj.Type == "Dowel":
+            obj.ViewObject.Visibility = True     # the pin is a piece to print
         for prop, chop_prop in _FOLLOWED.items():
             scale = joint.scale if prop in _SCALED and abs(joint.scale - 1) > 1e-9 else None
             obj.setExpression(prop, f"{chop.Name}.{chop_prop}"

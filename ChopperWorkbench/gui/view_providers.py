@@ -1,5 +1,5 @@
-"""View providers (GUI only, no Qt): the Chop holds its planes and pieces in the tree; each piece
-gets its own colour. Documents store these classes by module path: never rename them."""
+"""View providers (GUI only, no Qt): the Chop holds its planes, pieces and connectors in the
+tree; each piece gets its own colour. Documents store these classes by module path: never rename them."""
 
 import colorsys
 
@@ -28,7 +28,8 @@ class ViewProvider:
 class ViewProviderChop(ViewProvider):
     def claimChildren(self):
         from ..cad import document
-        return document.planes_of(self.Object) + document.pieces_of(self.Object)
+        return (document.planes_of(self.Object) + document.pieces_of(self.Object)
+                + document.connectors_of(self.Object))
 
     def getIcon(self):
         import os
@@ -49,6 +50,11 @@ def attach(obj):
         obj.ViewObject.Visibility = False
     elif isinstance(proxy, features.Piece):
         obj.ViewObject.ShapeColor = piece_colour(_serial(obj.Name))
+    elif isinstance(proxy, features.Connector):
+        # A peg is already part of its piece: its own shape is shown only when asked for.
+        # (A dowel's pin is a piece to print: document.py shows it.)
+        obj.ViewObject.ShapeColor = (0.35, 0.35, 0.4)
+        obj.ViewObject.Visibility = False
 
 
 def _serial(name):

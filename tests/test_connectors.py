@@ -1,0 +1,160 @@
+"""Connector placement in core (no FreeCAD): exact cross-section components, sites that keep
+their walls, sizes that suit the section, interference, annealing against greedy."""
+
+import numpy as np
+import pytest
+import shapely
+import trimesh
+
+from ChopperWorkbench.core import anneal, connectors
+from ChopperWorkbench.core.connectors import ConnectorSettings
+from ChopperWorkbench.core.part import prepare_mesh
+from ChopperWorkbench.core.plan import Cut, Plan
+
+
+def closed(mesh):
+    return prepare_mesh(mesh.vertices, mesh.faces)
+
+
+def box(extents, centre=(0, 0, 0)):
+    mesh = trimesh.creation.box(extents)
+    mesh.apply_translation(centre)
+    return closed(mesh)
+
+
+def two_cut_plan():
+    """A 300 × 100 × 60 bar cut at x = 0, then its x > 0 half cut at y = 10."""
+    return Plan([Cut(0, (1.0, 0.0, 0.0), 0.0, 1, 2), Cut(2, (0.0, 1.0, 0.0), 10.0, 3, 4)],
+                [1, 3, 4])
+
+
+def test_components_are_the_exact_sections_split_by_later_cuts():
+    components = connectors.cross_sections(box((300, 100, 60)), two_cut_plan())
+    found = sorted((c.cut, c.below, c.above, round(c.area, 6)) for c in components)
+    # cut 0 (x = 0) meets leaf 1 below, and above it leaves 3 (y < 10) and 4 (y > 10)
+    assert found == [(0, 1, 3, 60.0 * 60), (0, 1, 4, 40.0 * 60), (1, 3, 4, 150.0 * 60)]
+
+
+def test_a_section_in_two_separate_parts_is_two_components():
+    u_shape = trimesh.boolean.union([
+        trimesh.creation.box((40, 40, 200)).apply_translation((-60, 0, 0)),
+        trimesh.creation.box((40, 40, 200)).apply_translation((60, 0, 0)),
+        trimesh.creation.box((160, 40, 40)).apply_translation((0, 0, -80))], engine="manifold")
+    prongs = closed(u_shape)
+    plan = Plan([Cut(0, (0.0, 0.0, 1.0), 20.0, 1, 2)], [1, 2])
+    components = connectors.cross_sections(prongs, plan)
+    assert sorted(round(c.area, 6) for c in components) == [1600.0, 1600.0]
+
+
+def test_sites_keep_the_socket_walls_and_shrink_on_thin_sections():
+    settings = ConnectorSettings()
+    plan = Plan([Cut(0, (1.0, 0.0, 0.0), 0.0, 1, 2)], [1, 2])
+    # a plate 12 mm thick: the 5 mm connector's socket needs 2 × (5.25 + 1.2) = 12.9 mm
+    plate = box((300, 12, 80))
+    result = connectors.layout(plate, plan, settings)
+    (component,) = result.components
+    assert component.scale is not None and component.scale < 1.0
+    assert result.connectors
+    for joint in result.connectors:
+        r = joint.scale * settings.radius
+        hole = settings.hole_radius(r)
+        u, v = joint.position @ connectors.plane_axes(np.array([1.0, 0, 0])).T
+        edge = shapely.distance(component.polygon.boundary, shapely.points(u, v))
+        assert edge >= hole + settings.min_wall - 1e-9
+        assert abs(joint.position[0]) < 1e-9          # on the plane
+    # 5 mm thick: not even the smallest (2 mm) connector has its walls
+    thin = connectors.layout(box((300, 5, 80)), plan, settings)
+    assert not thin.connectors
+    ((component, reason),) = thin.missing()
+    assert "too thin" in reason and "2 mm" in reason
+
+
+def test_interfering_pairs_match_brute_force():
+    rng = np.random.default_rng(3)
+    n = 120
+    positions = rng.uniform(0, 60, (n, 3))
+    axes = rng.normal(size=(n, 3))
+    axes /= np.linalg.norm(axes, axis=1)[:, None]
+    reach = np.stack([np.zeros(n), rng.uniform(2, 12, n)], axis=1)
+    envelope = rng.uniform(1, 4, n)
+    found = {tuple(p) for p in connectors.interfering_pairs(positions, axes, reach, envelope)}
+    expected = set()
+    for i in range(n):
+        for j in range(i + 1, n):
+            # dense sampling of both segments: a close upper bound of their distance
+            t = np.linspace(0, 1, 200)[:, None]
+            a = positions[i] + t * reach[i, 1] * axes[i]
+            b = positions[j] + t * reach[j, 1] * axes[j]
+            d = np.min(np.linalg.norm(a[:, None] - b[None], axis=2))
+            if d < envelope[i] + envelope[j] - 0.05:
+                expected.add((i, j))
+            elif d < envelope[i] + envelope[j] + 0.05:
+                found.discard((i, j))          # too close to call by sampling
+    assert expected <= found
+    assert len(found - expected) <= 2           # only borderline pairs may differ
+
+
+def test_layout_is_deterministic_and_keeps_no_interfering_pair():
+    mesh, plan = box((300, 100, 60)), two_cut_plan()
+    settings = ConnectorSettings(seed=7)
+    first = connectors.layout(mesh, plan, settings)
+    second = connectors.layout(mesh, plan, settings)
+    assert [j.to_dict() for j in first.connectors] == [j.to_dict() for j in second.connectors]
+    assert {j.component for j in first.connectors} == set(range(len(first.components)))
+    positions = np.array([j.position for j in first.connectors])
+    axes = np.array([j.axis for j in first.connectors])
+    length = np.array([j.scale for j in first.connectors]) * settings.full_length
+    reach = np.stack([np.zeros(len(length)), length + settings.depth_clearance], axis=1)
+    radius = np.array([settings.hole_radius(j.scale * settings.radius) for j in first.connectors])
+    assert not len(connectors.interfering_pairs(positions, axes, reach,
+                                                radius + 0.5 * settings.min_wall))
+
+
+def test_pegs_do_not_push_a_piece_past_the_printer():
+    # a 200 × 100 × 60 bar cut in the middle: each half is 100 × 100 × 60; a 10 mm peg fits
+    # on either side in a 110 mm cube printer, only a peg under 4.5 mm in a 104.5 mm one
+    mesh = box((200, 100, 60))
+    plan = Plan([Cut(0, (1.0, 0.0, 0.0), 0.0, 1, 2)], [1, 2],
+                print_frames={1: np.eye(3), 2: np.eye(3)})
+    settings = ConnectorSettings()
+    roomy = connectors.layout(mesh, plan, settings, printer=(110.0, 110.0, 110.0))
+    assert roomy.connectors and roomy.components[0].scale == 1.0
+    tight = connectors.layout(mesh, plan, settings, printer=(104.5, 104.5, 104.5))
+    assert tight.connectors
+    for joint in tight.connectors:
+        assert joint.scale * settings.full_length <= 4.5
+    dowels = connectors.layout(mesh, plan, ConnectorSettings(kind="dowel"),
+                               printer=(100.5, 110.0, 110.0))
+    assert dowels.connectors and dowels.components[0].scale == 1.0   # pins are pieces of their own
+
+
+def test_annealing_beats_greedy_on_real_sections():
+    mesh, plan = box((300, 100, 60)), two_cut_plan()
+    settings = ConnectorSettings()
+    components = connectors.cross_sections(mesh, plan)
+    from ChopperWorkbench.core.fields import DistanceField
+    field = DistanceField.from_mesh(mesh, 1.0)
+    sites = [connectors._sites(plan, c, settings, field) for c in components]
+    positions = np.vstack([s[0] for s in sites])
+    owner = np.concatenate([np.full(len(s[0]), k) for k, s in enumerate(sites)])
+    radius = np.array([c.scale * settings.radius for c in components])
+    area = np.array([c.area for c in components])
+    axes = np.vstack([s[1] for s in sites])
+    length = radius[owner] / settings.radius * settings.full_length
+    reach = np.stack([np.zeros(len(owner)), length + settings.depth_clearance], axis=1)
+    pairs = connectors.interfering_pairs(positions, axes, reach,
+                                         settings.hole_radius(radius[owner]) + 0.6)
+    args = (positions, owner, radius, area, pairs)
+    annealed = anneal.energy(anneal.place(*args), *args)
+    greedy = anneal.energy(anneal.greedy(*args), *args)
+    assert annealed <= greedy + 1e-12
+    assert annealed < 1e9          # every component has a connector (no C/ε term)
+
+
+def test_settings_are_checked():
+    with pytest.raises(ValueError, match="connector type"):
+        ConnectorSettings(kind="screw").validate()
+    with pytest.raises(ValueError, match="radius"):
+        ConnectorSettings(radius=0).validate()
+    assert ConnectorSettings(radius=5, min_radius=2).scales()[-1] == pytest.approx(0.4)
+    assert ConnectorSettings(radius=5, min_radius=2).scales()[0] == 1.0

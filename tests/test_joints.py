@@ -1,0 +1,198 @@
+"""Connectors in real documents: pegs, sockets, dowels as OCC B-rep (and manifold meshes),
+measured on the shapes, edited through the feature tree, saved and reopened."""
+
+import numpy as np
+import pytest
+
+from ChopperWorkbench.core.connectors import ConnectorSettings
+from ChopperWorkbench.core.plan import Cut, Plan
+from ChopperWorkbench.core.search import SearchSettings
+
+PRINTER = (200.0, 200.0, 200.0)
+
+
+def bar_plan():
+    """A 450 × 100 × 60 bar cut at x = 150 and then at x = 300: three pieces, two cuts."""
+    return Plan([Cut(0, (1.0, 0.0, 0.0), 150.0, 1, 2), Cut(2, (1.0, 0.0, 0.0), 300.0, 3, 4)],
+                [1, 3, 4], print_frames={leaf: np.eye(3) for leaf in (1, 3, 4)})
+
+
+def chop_bar(doc, joints=ConnectorSettings(), mesh=False):
+    import Part
+    import trimesh
+    from ChopperWorkbench.cad import document, meshes
+    from ChopperWorkbench.core import connectors
+    from ChopperWorkbench.core.part import prepare_mesh
+    box = trimesh.creation.box((450, 100, 60))
+    box.apply_translation((225, 50, 30))
+    if mesh:
+        source = doc.addObject("Mesh::Feature", "Bar")
+        source.Mesh = meshes.to_freecad(box)
+    else:
+        source = doc.addObject("Part::Feature", "Bar")
+        source.Shape = Part.makeBox(450, 100, 60)
+    plan = bar_plan()
+    layout = connectors.layout(prepare_mesh(box.vertices, box.faces), plan, joints,
+                               printer=PRINTER)
+    return document.build(doc, source, plan, SearchSettings(printer=PRINTER), layout=layout,
+                          joints=joints), layout
+
+
+def measured(connector):
+    from ChopperWorkbench.cad import features, joints
+    inner = connector.Shape if connector.Type == "Dowel" else connector.Male.Shape
+    return joints.measure(inner, connector.Female.Shape, features.Connector.placement(connector),
+                          connector.Circumradius.Value, connector.Length.Value)
+
+
+def assert_gaps(connector, side, bottom, wall):
+    gaps = measured(connector)
+    assert len(gaps["side"]) == (5 if connector.Type == "Pentagon" else 1)
+    assert gaps["side"] == pytest.approx([side] * len(gaps["side"]), abs=0.01)
+    assert gaps["bottom"] == pytest.approx(bottom, abs=0.01)
+    assert gaps["wall"] >= wall - 1e-6
+
+
+def test_pegs_and_sockets_mate_at_the_set_clearance(doc):
+    from ChopperWorkbench.cad import document, export
+    chop, layout = chop_bar(doc)
+    pieces, joined = document.pieces_of(chop), document.connectors_of(chop)
+    assert len(pieces) == 3 and len(joined) >= 2
+    assert {c.Cut.Name for c in joined} == {p.Name for p in document.planes_of(chop)}
+    for connector in joined:
+        assert connector.Type == "Pentagon"
+        assert_gaps(connector, 0.2, 0.3, 1.2)
+    for piece in pieces:
+        assert piece.Shape.isValid() and len(piece.Shape.Solids) == 1 and not piece.ConnectorIssues
+    for i, a in enumerate(pieces):                  # assembled, the pieces never overlap
+        for b in pieces[i + 1:]:
+            assert a.Shape.common(b.Shape).Volume < 1e-6
+    total = sum(p.Shape.Volume for p in pieces)
+    assert total == pytest.approx(export.expected_volume(chop), rel=1e-9)
+    assert total < 450 * 100 * 60          # each socket is a clearance larger than its peg
+
+
+def test_editing_the_chops_clearance_updates_every_connector_and_survives_reopen(doc, App,
+                                                                                 tmp_path):
+    from ChopperWorkbench.cad import document
+    chop, _ = chop_bar(doc)
+    chop.Clearance, chop.DepthClearance = 0.35, 0.5
+    doc.recompute()
+    positions = []
+    for connector in document.connectors_of(chop):
+        assert connector.Clearance.Value == pytest.approx(0.35)
+        assert_gaps(connector, 0.35, 0.5, 1.2)
+        positions.append(tuple(connector.Placement.Base))
+    path = str(tmp_path / "bar.FCStd")
+    doc.saveAs(path)
+    name = chop.Name
+    App.closeDocument(doc.Name)
+    reopened = App.openDocument(path)
+    try:
+        chop = reopened.getObject(name)
+        for piece in document.pieces_of(chop):
+            piece.touch()
+        reopened.recompute()
+        again = document.connectors_of(chop)
+        assert [tuple(c.Placement.Base) for c in again] == positions
+        for connector in again:
+            assert_gaps(connector, 0.35, 0.5, 1.2)
+        chop.Clearance = 0.25                       # the expressions survived the reopen
+        reopened.recompute()
+        assert_gaps(again[0], 0.25, 0.5, 1.2)
+    finally:
+        App.closeDocument(reopened.Name)
+
+
+def test_an_override_on_one_connector_changes_only_it_and_its_pieces(doc):
+    from ChopperWorkbench.cad import document
+    chop, _ = chop_bar(doc)
+    pieces, joined = document.pieces_of(chop), document.connectors_of(chop)
+    before = {p.Name: p.Shape.exportBrepToString() for p in pieces}
+    target = joined[0]
+    target.setExpression("Clearance", None)
+    target.Clearance = 0.5
+    assert doc.recompute() == 3         # the connector and its two pieces, nothing else
+    assert_gaps(target, 0.5, 0.3, 1.2)
+    for other in joined[1:]:
+        assert other.Clearance.Value == pytest.approx(0.2)
+    for piece in pieces:                # a clearance shapes the socket only
+        changed = piece.Shape.exportBrepToString() != before[piece.Name]
+        assert changed == (piece == target.Female), piece.Label
+
+
+def test_dowels_are_holes_in_both_pieces_and_a_pin_of_their_own(doc, tmp_path):
+    from ChopperWorkbench.cad import document, export, features, joints
+    chop, _ = chop_bar(doc, ConnectorSettings(kind="dowel"))
+    pins = document.connectors_of(chop)
+    assert pins and all(p.Type == "Dowel" for p in pins)
+    for pin in pins:
+        assert pin.Shape.isValid() and len(pin.Shape.Solids) == 1
+        assert_gaps(pin, 0.2, 0.3, 1.2)                            # in the piece above
+        below = joints.measure(pin.Shape, pin.Male.Shape, features.Connector.placement(pin)
+                               .multiply(_flip()), pin.Circumradius.Value, pin.Length.Value)
+        assert below["side"] == pytest.approx([0.2], abs=0.01)
+        assert below["bottom"] == pytest.approx(0.3, abs=0.01)
+        for piece in document.pieces_of(chop):
+            assert pin.Shape.common(piece.Shape).Volume < 1e-6
+    files = export.write_pieces(chop, str(tmp_path))
+    assert {f["name"] for f in files} >= {p.Label for p in pins}
+    assert all((tmp_path / f["step"]).is_file() for f in files)
+
+
+def _flip():
+    import FreeCAD as App
+    return App.Placement(App.Vector(), App.Rotation(App.Vector(1, 0, 0), 180))
+
+
+def test_a_socket_moved_next_to_the_surface_is_caught_on_the_brep(doc, App):
+    from ChopperWorkbench.cad import document
+    chop, _ = chop_bar(doc)
+    connector = document.connectors_of(chop)[0]
+    plane = connector.Cut
+    # put it 4 mm from the bar's side y = 0: the socket (apothem 4.25 mm) breaks through it
+    edge_point = App.Vector(plane.Placement.Base.x, 4.0, 30.0)
+    placement = connector.PlanePlacement
+    local = plane.Placement.inverse().multVec(edge_point)
+    placement.Base = App.Vector(local.x, local.y, 0)
+    connector.PlanePlacement = placement
+    doc.recompute()
+    issues = connector.Female.ConnectorIssues
+    assert issues and connector.Label in issues[0] and "1.2 mm" in issues[0]
+
+
+def test_build_drops_a_connector_the_brep_check_refuses_and_says_why(doc):
+    import Part
+    from ChopperWorkbench.cad import document
+    from ChopperWorkbench.core import connectors
+    source = doc.addObject("Part::Feature", "Bar")
+    source.Shape = Part.makeBox(450, 100, 60)
+    plan = bar_plan()
+    components = connectors.cross_sections(
+        __import__("trimesh").creation.box((450, 100, 60)).apply_translation((225, 50, 30)), plan)
+    first = next(k for k, c in enumerate(components) if c.cut == 0)
+    components[first].scale = 1.0
+    bad = connectors.Connector(0, first, np.array([150.0, 3.0, 30.0]), np.array([1.0, 0, 0]),
+                               components[first].below, components[first].above, 1.0)
+    layout = connectors.Layout(components, [bad], {"sites": 0.0, "anneal": 0.0})
+    chop = document.build(doc, source, plan, SearchSettings(printer=PRINTER), layout=layout,
+                          joints=ConnectorSettings())
+    assert not document.connectors_of(chop)
+    assert all(not p.ConnectorIssues for p in document.pieces_of(chop))
+    reason = dict((id(c), r) for c, r in layout.missing())[id(components[first])]
+    assert "B-rep check" in reason and "1.2 mm" in reason
+
+
+def test_mesh_pieces_get_pegs_and_sockets_as_exact_mesh_booleans(doc):
+    from ChopperWorkbench.cad import document, export, meshes
+    from ChopperWorkbench.core import meshcut
+    chop, _ = chop_bar(doc, mesh=True)
+    pieces = document.pieces_of(chop)
+    assert document.connectors_of(chop)
+    solids = [meshes.to_trimesh(p.Mesh) for p in pieces]
+    assert all(m.is_watertight for m in solids) and not any(p.ConnectorIssues for p in pieces)
+    assert sum(m.volume for m in solids) == pytest.approx(export.expected_volume(chop), rel=1e-6)
+    for i, a in enumerate(solids):
+        for b in solids[i + 1:]:
+            common = meshcut.to_manifold(a) ^ meshcut.to_manifold(b)
+            assert common.volume() < 1e-6
