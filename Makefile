@@ -7,7 +7,7 @@ SYSTEM_PYTHON ?= /usr/bin/python3
 VENV := .venv
 STAMP := $(VENV)/.installed
 
-.PHONY: setup system demo test bench clean
+.PHONY: setup system demo test bench bench-connectors clean
 
 setup: system $(STAMP)
 
@@ -35,6 +35,12 @@ test: setup
 bench: setup
 	$(VENV)/bin/pip install -q matplotlib
 	$(VENV)/bin/python bench/run.py --out bench
+
+# The corpus's CAD cases with default connectors, every peg and socket measured; and the
+# annealer alone on 3,000 synthetic sites (the paper's 315,000 iterations).
+bench-connectors: setup
+	$(VENV)/bin/python bench/connectors.py --out bench
+	$(VENV)/bin/python -m ChopperWorkbench.core.anneal
 
 clean:
 	rm -rf $(VENV) out

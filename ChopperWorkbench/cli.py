@@ -245,7 +245,7 @@ def chop_command(args, say):
                         model.shape, settings, progress, avoid=args.avoid_faces,
                         prefer=args.prefer_faces)
                 searched = time.perf_counter()
-                layout = document.connector_layout(mesh, plan, settings, joints,
+                layout = document.connector_layout(mesh, plan, settings.printer, joints,
                                                    search_info["deflection_mm"])
                 placed = time.perf_counter()
                 chop = document.build(doc, source, plan, settings, args.avoid_faces,

@@ -26,16 +26,15 @@ CORPUS = os.path.join(ROOT, "..", "shared", "corpus")
 
 def settings_args(case, settings):
     """Both with connector feasibility on, at the connector size the peer used on the case (its
-    connector_mm read as a diameter; 10 mm where it has none): a 5 mm radius fits no cross-
-    section of the thin models."""
+    connector_mm read as a diameter; 10 mm where it has none), as the only size allowed: a
+    5 mm radius fits no cross-section of the thin models."""
     peer = case.get("pychop3d", {}).get("settings", {})
     radius = str(peer.get("connector_mm", 10) / 2)
+    size = ["--connector-radius", radius, "--min-connector-radius", radius]
     if settings == "paper":
-        return ["--weight", "connector=1", "--connector-radius", radius]
-    return ["--weight", "connector=1",
-            "--beam-width", str(peer.get("beam_width", 2)),
-            "--plane-spacing", str(peer.get("plane_spacing_mm", 20)),
-            "--connector-radius", radius, "--normals", "25"]
+        return size
+    return ["--beam-width", str(peer.get("beam_width", 2)),
+            "--plane-spacing", str(peer.get("plane_spacing_mm", 20)), "--normals", "25", *size]
 
 
 def run_case(case, extra, timeout, workdir):
@@ -61,7 +60,7 @@ def run_case(case, extra, timeout, workdir):
         stderr = errors.read()
     wall = time.perf_counter() - started
     peer = case.get("pychop3d", {})
-    row = {"case": case["file"], "expect": case.get("expect", ""), "wall_s": wall,
+    row = {"case": case["file"], "expect": case.get("expect", ""), "wall_s": wall, "out": out,
            "exit": os.waitstatus_to_exitcode(status), "peak_mb": usage.ru_maxrss / 1024,
            "peer_parts": peer.get("parts"), "peer_wall_s": peer.get("wall_s")}
     report_path = os.path.join(out, "report.json")

@@ -196,3 +196,24 @@ def test_mesh_pieces_get_pegs_and_sockets_as_exact_mesh_booleans(doc):
         for b in solids[i + 1:]:
             common = meshcut.to_manifold(a) ^ meshcut.to_manifold(b)
             assert common.volume() < 1e-6
+
+
+def test_placing_again_after_moving_a_cut_puts_the_connectors_on_its_new_section(doc, App):
+    from ChopperWorkbench.cad import document
+    chop, _ = chop_bar(doc)
+    plane = document.planes_of(chop)[1]
+    placement = plane.Placement
+    placement.Base = placement.Base + App.Vector(-20, 0, 0)        # x = 300 → 280
+    plane.Placement = placement
+    chop.Circumradius = 4.0
+    doc.recompute()
+    layout = document.place_connectors(chop)
+    joined = document.connectors_of(chop)
+    assert len(joined) == len(layout.connectors) >= 2
+    on_moved = [c for c in joined if c.Cut == plane]
+    assert on_moved and all(abs(c.Placement.Base.x - 280.0) < 1e-6 for c in on_moved)
+    for connector in joined:
+        assert connector.Circumradius.Value <= 4.0 + 1e-9
+        assert_gaps(connector, 0.2, 0.3, 1.2)
+    assert not any(p.ConnectorIssues for p in document.pieces_of(chop))
+    assert not layout.missing()

@@ -50,17 +50,23 @@ def source_mesh(obj):
 def plan_for(shape, settings, progress=None, should_stop=None, avoid=(), prefer=()):
     """Run the search on a tessellation of the solid. The printer is shrunk by the tessellation's
     chord error on each side, so that a piece that fits as a mesh also fits as a B-rep.
-    ``avoid``/``prefer``: names of the shape's faces ("Face3") where seams should not / should go."""
-    deflection = shapes.search_deflection(shape)
-    vertices, faces, face_of = shapes.tessellate_faces(shape, deflection)
-    mesh = prepare_mesh(vertices, faces)
-    assert len(mesh.faces) == len(faces), "merging vertices must keep the triangles in order"
-    margin = 2 * deflection
-    printer = tuple(np.asarray(settings.printer, float) - margin)
+    ``avoid``/``prefer``: names of the shape's faces ("Face3") where seams should not / should go.
+    Returns (plan, info, the mesh searched)."""
+    mesh, deflection, face_of = search_mesh(shape)
+    printer = tuple(np.asarray(settings.printer, float) - 2 * deflection)
     marks = seam_marks(shape, face_of, avoid, prefer)
     searched = dataclasses.replace(settings, printer=printer, face_penalty=marks)
     plan = search(mesh, searched, progress, should_stop)
     return plan, {"triangles": int(len(mesh.faces)), "deflection_mm": deflection}, mesh
+
+
+def search_mesh(shape):
+    """(closed mesh, chord deflection mm, (m,) B-rep face index of each triangle) of a solid."""
+    deflection = shapes.search_deflection(shape)
+    vertices, faces, face_of = shapes.tessellate_faces(shape, deflection)
+    mesh = prepare_mesh(vertices, faces)
+    assert len(mesh.faces) == len(faces), "merging vertices must keep the triangles in order"
+    return mesh, deflection, face_of
 
 
 def plan_for_mesh(mesh, settings, progress=None, should_stop=None):
@@ -270,7 +276,7 @@ def chop_selected(doc, source_obj, settings=None, progress=None, should_stop=Non
     else:
         plan, info, mesh = plan_for(source_solid(source_obj), settings, progress, should_stop)
     try:
-        layout = connector_layout(mesh, plan, settings, joints, info["deflection_mm"])
+        layout = connector_layout(mesh, plan, settings.printer, joints, info["deflection_mm"])
         chop = build(doc, repaired or source_obj, plan, settings, layout=layout, joints=joints)
     except BaseException:
         if repaired is not None:
@@ -289,12 +295,55 @@ def chop_selected(doc, source_obj, settings=None, progress=None, should_stop=Non
     return chop
 
 
-def connector_layout(mesh, plan, settings, joints, deflection=0.0):
-    """Where the connectors go (core.connectors.layout) for a plan searched with ``settings``
-    on a mesh with chord error ``deflection``: pegs may not push a piece past the printer the
-    search fitted it in."""
-    printer = np.asarray(settings.printer, float) - 2 * deflection
+def connector_layout(mesh, plan, printer, joints, deflection=0.0):
+    """Where the connectors go (core.connectors.layout) for a plan searched on a mesh with chord
+    error ``deflection``: pegs may not push a piece past the printer (as shrunk for the search)."""
+    printer = np.asarray(printer, float) - 2 * deflection
     return connectors.layout(mesh, plan, joints, printer=printer, margin=deflection)
+
+
+def place_connectors(chop):
+    """Place a Chop's connectors again, for its cut planes as they are now and its connector
+    properties (ConnectorType, Circumradius, …): after the user moved a cut. Replaces the old
+    connectors (overrides on them are lost) and recomputes. Returns the Layout. When the new
+    placement cannot be computed, the error leaves the old connectors as they were."""
+    doc = chop.Document
+    plan = current_plan(chop)
+    joints = connector_settings(chop)
+    if is_mesh_object(chop.Source):
+        mesh, deflection = source_mesh(chop.Source)[0], 0.0
+    else:
+        mesh, deflection, _ = search_mesh(source_solid(chop.Source))
+    layout = connector_layout(mesh, plan, features.Chop.printer(chop), joints, deflection)
+    pieces = dict(zip(plan.leaves, pieces_of(chop)))
+    for piece in pieces.values():
+        piece.Connectors = []
+    for old in connectors_of(chop):
+        doc.removeObject(old.Name)
+    added = []
+    made = _add_connectors(doc, added, chop, layout, planes_of(chop), pieces)
+    chop.Sections = _sections_json(layout)
+    _recompute(doc, added)
+    if _drop_failed_connectors(doc, added, made, pieces.values(), layout):
+        chop.Sections = _sections_json(layout)
+        _recompute(doc, added)
+    return layout
+
+
+def current_plan(chop):
+    """The Chop's plan with each cut where its CutPlane is now."""
+    plan = features.plan_of(chop)
+    for cut, plane in zip(plan.cuts, planes_of(chop)):
+        cut.normal, cut.offset = features.CutPlane.plane(plane)
+    return plan
+
+
+def connector_settings(chop):
+    """The ConnectorSettings a Chop's properties hold."""
+    return ConnectorSettings(chop.ConnectorType.lower(), chop.Circumradius.Value,
+                             chop.MinCircumradius.Value, chop.ConnectorLength.Value,
+                             chop.Clearance.Value, chop.DepthClearance.Value,
+                             chop.MinWall.Value, int(chop.Seed))
 
 
 def _add(doc, added, kind, name, proxy_class):

@@ -1,0 +1,103 @@
+"""`make bench-connectors`: chop the corpus's CAD cases (and the sample bracket) with the default
+pentagonal connectors, then measure every connector on the B-rep pieces the run wrote: the gap
+between peg and socket walls, the gap at the socket's bottom, the thinnest socket wall. Writes
+bench/connectors.md and connectors.json with the placement timings from each report.
+
+Usage: python bench/connectors.py [--out DIR] [--only SUBSTRING ...] [--timeout S]"""
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from bench.run import CORPUS, ROOT, run_case  # noqa: E402
+
+
+def cases():
+    with open(os.path.join(CORPUS, "cases.json")) as f:
+        corpus = [c for c in json.load(f)["cases"] if c["file"].startswith("step/")]
+    sample = {"file": os.path.join(ROOT, "samples", "shelf_bracket.step"), "scale": 1,
+              "printer_mm": [200, 200, 200], "expect": "chop"}
+    return corpus + [sample]
+
+
+def measure(out, report):
+    """Gaps and walls of every connector in the run's document, mm."""
+    from ChopperWorkbench.cad.freecad import ensure_freecad
+    App = ensure_freecad()
+    from ChopperWorkbench.cad import document, features, joints
+    doc = App.openDocument(os.path.join(out, report["document"]))
+    try:
+        chop = next(o for o in doc.Objects if isinstance(getattr(o, "Proxy", None),
+                                                         features.Chop))
+        side, bottom, wall = [], [], []
+        for c in document.connectors_of(chop):
+            inner = c.Shape if c.Type == "Dowel" else c.Male.Shape
+            gaps = joints.measure(inner, c.Female.Shape, features.Connector.placement(c),
+                                  c.Circumradius.Value, c.Length.Value)
+            side += gaps["side"]
+            bottom.append(gaps["bottom"])
+            wall.append(gaps["wall"])
+        return side, bottom, wall
+    finally:
+        App.closeDocument(doc.Name)
+
+
+def span(values):
+    return "–" if values is None else f"{values[0]:.3f}–{values[1]:.3f}"
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--out", default=os.path.join(ROOT, "bench"))
+    parser.add_argument("--only", nargs="*", default=[])
+    parser.add_argument("--timeout", type=float, default=1200)
+    args = parser.parse_args()
+    rows = []
+    with tempfile.TemporaryDirectory() as workdir:
+        for case in cases():
+            if args.only and not any(s in case["file"] for s in args.only):
+                continue
+            row = run_case(case, [], args.timeout, workdir)
+            row["case"] = os.path.basename(case["file"])
+            report_path = os.path.join(row["out"], "report.json")
+            if os.path.isfile(report_path):
+                with open(report_path) as f:
+                    report = json.load(f)
+                side, bottom, wall = measure(row["out"], report)
+                sizes = sorted({round(c["circumradius_mm"], 2) for c in report["connectors"]})
+                row.update(cuts=len(report["cuts"]), connectors=len(report["connectors"]),
+                           sections=len(report["sections"]),
+                           unjoined=len(report["sections_without_connector"]),
+                           radii=sizes, side_gap=[min(side), max(side)] if side else None,
+                           bottom_gap=[min(bottom), max(bottom)] if bottom else None,
+                           min_wall=min(wall) if wall else None,
+                           sites_s=report["timings_s"]["connector_sites"],
+                           anneal_s=report["timings_s"]["connector_annealing"],
+                           cad_s=report["timings_s"]["cad"])
+            row.pop("out")
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+    os.makedirs(args.out, exist_ok=True)
+    with open(os.path.join(args.out, "connectors.json"), "w") as f:
+        json.dump(rows, f, indent=1)
+    with open(os.path.join(args.out, "connectors.md"), "w") as f:
+        f.write("| case | result | parts | cuts | sections | connectors | unjoined | radii mm | "
+                "side gap mm | bottom gap mm | min wall mm | sites s | anneal s | cad s | "
+                "wall s |\n" + "|---" * 15 + "|\n")
+        for r in rows:
+            f.write(f"| {r['case']} | {r['result']} | {r.get('parts', '–')} | "
+                    f"{r.get('cuts', '–')} | {r.get('sections', '–')} | "
+                    f"{r.get('connectors', '–')} | {r.get('unjoined', '–')} | "
+                    f"{', '.join(f'{v:g}' for v in r.get('radii', [])) or '–'} | "
+                    f"{span(r.get('side_gap'))} | {span(r.get('bottom_gap'))} | "
+                    + (f"{r['min_wall']:.2f}" if r.get("min_wall") is not None else "–")
+                    + f" | {r.get('sites_s', 0):.2f} | {r.get('anneal_s', 0):.2f} | "
+                    f"{r.get('cad_s', 0):.1f} | {r['wall_s']:.1f} |\n")
+    print(f"written to {args.out}/connectors.md, connectors.json")
+
+
+if __name__ == "__main__":
+    main()
