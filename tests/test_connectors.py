@@ -105,7 +105,8 @@ def test_layout_is_deterministic_and_keeps_no_interfering_pair():
     axes = np.array([j.axis for j in first.connectors])
     length = np.array([j.scale for j in first.connectors]) * settings.full_length
     reach = np.stack([np.zeros(len(length)), length + settings.depth_clearance], axis=1)
-    radius = np.array([settings.hole_radius(j.scale * settings.radius) for j in first.connectors])
+    radius = np.array([settings.hole_radius(j.scale * settings.radius, j.kind)
+                       for j in first.connectors])
     assert not len(connectors.interfering_pairs(positions, axes, reach,
                                                 radius + 0.5 * settings.min_wall))
 
@@ -122,7 +123,11 @@ def test_pegs_do_not_push_a_piece_past_the_printer():
     tight = connectors.layout(mesh, plan, settings, printer=(104.5, 104.5, 104.5))
     assert tight.connectors
     for joint in tight.connectors:
-        assert joint.scale * settings.full_length <= 4.5
+        assert joint.kind == "pentagon" and joint.scale * settings.full_length <= 4.5
+    # no room for any peg: the section takes dowels, whose pins are pieces of their own
+    snug = connectors.layout(mesh, plan, settings, printer=(100.5, 100.5, 100.5))
+    assert snug.connectors and all(j.kind == "dowel" for j in snug.connectors)
+    assert snug.components[0].kind == "dowel" and snug.components[0].scale == 1.0
     dowels = connectors.layout(mesh, plan, ConnectorSettings(kind="dowel"),
                                printer=(100.5, 110.0, 110.0))
     assert dowels.connectors and dowels.components[0].scale == 1.0   # pins are pieces of their own

@@ -17,7 +17,7 @@ def bar_plan():
                 [1, 3, 4], print_frames={leaf: np.eye(3) for leaf in (1, 3, 4)})
 
 
-def chop_bar(doc, joints=ConnectorSettings(), mesh=False):
+def chop_bar(doc, joints=ConnectorSettings(), mesh=False, printer=PRINTER):
     import Part
     import trimesh
     from ChopperWorkbench.cad import document, meshes
@@ -33,8 +33,8 @@ def chop_bar(doc, joints=ConnectorSettings(), mesh=False):
         source.Shape = Part.makeBox(450, 100, 60)
     plan = bar_plan()
     layout = connectors.layout(prepare_mesh(box.vertices, box.faces), plan, joints,
-                               printer=PRINTER)
-    return document.build(doc, source, plan, SearchSettings(printer=PRINTER), layout=layout,
+                               printer=printer)
+    return document.build(doc, source, plan, SearchSettings(printer=printer), layout=layout,
                           joints=joints), layout
 
 
@@ -138,6 +138,18 @@ def test_dowels_are_holes_in_both_pieces_and_a_pin_of_their_own(doc, tmp_path):
     files = export.write_pieces(chop, str(tmp_path))
     assert {f["name"] for f in files} >= {p.Label for p in pins}
     assert all((tmp_path / f["step"]).is_file() for f in files)
+
+
+def test_where_no_peg_leaves_its_piece_fitting_the_section_takes_dowels(doc):
+    from ChopperWorkbench.cad import document
+    # pieces of 150 × 100 × 60 in a 150.5 mm cube: no peg can stand on any cut face
+    chop, layout = chop_bar(doc, printer=(150.5, 150.5, 150.5))
+    joined = document.connectors_of(chop)
+    assert joined and all(c.Type == "Dowel" for c in joined)
+    assert chop.ConnectorType == "Pentagon"           # what the user chose stays recorded
+    assert all(p.FitsPrinter for p in document.pieces_of(chop))
+    for pin in joined:
+        assert_gaps(pin, 0.2, 0.3, 1.2)
 
 
 def _flip():

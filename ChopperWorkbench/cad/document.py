@@ -191,7 +191,7 @@ def _add_connectors(doc, added, chop, layout, planes, pieces):
         obj.Label = f"Connector {number}"
         obj.Chop, obj.Cut, obj.Section = chop, planes[joint.cut], joint.component
         obj.Male, obj.Female = pieces[joint.male], pieces[joint.female]
-        obj.Type = "Dowel" if chop.ConnectorType == "Dowel" else "Pentagon"
+        obj.Type = joint.kind.capitalize()       # pentagon, or dowel where no peg fits
         if App.GuiUp and obj.Type == "Dowel":
             obj.ViewObject.Visibility = True     # the pin is a piece to print
         for prop, chop_prop in _FOLLOWED.items():

@@ -65,9 +65,9 @@ class ConnectorSettings:
             s *= SIZE_STEP
         return ladder + [smallest]
 
-    def hole_radius(self, radius):
+    def hole_radius(self, radius, kind=None):
         """Circumradius of the socket/hole for a connector of circumradius ``radius``."""
-        make = joints.hole if self.kind == "dowel" else joints.socket
+        make = joints.hole if (kind or self.kind) == "dowel" else joints.socket
         return make(radius, 1.0, self.clearance, self.depth_clearance).radius
 
 
@@ -80,13 +80,15 @@ class Component:
     area: float                 # mm²
     centre: np.ndarray          # (3,) a point inside it, mm
     scale: float = None         # chosen size as a fraction of the preferred; None: none fits
+    kind: str = None            # the connector type it takes: the chosen one, or "dowel" where
+                                # no peg would leave its piece fitting the printer
     reason: str = None          # why it has no connector
     polygon: Polygon = field(default=None, repr=False)   # in the plane's (u, v) coordinates
 
     def to_dict(self):
         return {"cut": self.cut, "below": self.below, "above": self.above,
                 "area_mm2": self.area, "centre_mm": [float(c) for c in self.centre],
-                "scale": self.scale, "reason": self.reason}
+                "scale": self.scale, "type": self.kind, "reason": self.reason}
 
 
 @dataclass
@@ -101,9 +103,10 @@ class Connector:
     male: int                   # leaf numbers
     female: int
     scale: float                # circumradius = scale × preferred radius, length likewise
+    kind: str = "pentagon"
 
     def to_dict(self):
-        return {"cut": self.cut, "component": self.component,
+        return {"cut": self.cut, "component": self.component, "type": self.kind,
                 "position_mm": [float(c) for c in self.position],
                 "axis": [float(c) for c in self.axis], "male": self.male,
                 "female": self.female, "scale": self.scale}
@@ -148,8 +151,12 @@ def layout(mesh, plan, settings, printer=None, field=None, margin=0.0):
     scale = np.array([c.scale or 0.0 for c in components])
     radius = scale * settings.radius
     length = scale * settings.full_length
-    reach = _reach(settings, length[owner])
-    envelope = settings.hole_radius(radius[owner]) + 0.5 * settings.min_wall
+    dowel = np.array([c.kind == "dowel" for c in components])[owner]
+    depth = length[owner] + settings.depth_clearance
+    reach = np.stack([np.where(dowel, -depth, 0.0), depth], axis=-1)
+    hole = np.where(dowel, settings.hole_radius(radius[owner], "dowel"),
+                    settings.hole_radius(radius[owner], "pentagon"))
+    envelope = hole + 0.5 * settings.min_wall
     pairs = interfering_pairs(positions, axes, reach, envelope)
     area = np.array([c.area for c in components])
     chosen = anneal.place(positions, owner, radius, area, pairs, seed=settings.seed)
@@ -160,7 +167,7 @@ def layout(mesh, plan, settings, printer=None, field=None, margin=0.0):
         connectors.append(Connector(
             c.cut, int(owner[i]), positions[i], axes[i],
             male=c.below if female_above else c.above,
-            female=c.above if female_above else c.below, scale=float(c.scale)))
+            female=c.above if female_above else c.below, scale=float(c.scale), kind=c.kind))
     for k, c in enumerate(components):
         if c.scale is not None and not any(j.component == k for j in connectors):
             c.reason = "every site interferes with a connector of another cut"
@@ -170,14 +177,6 @@ def layout(mesh, plan, settings, printer=None, field=None, margin=0.0):
 
 def _normal(plan, k):
     return np.asarray(plan.cuts[k].normal, float)
-
-
-def _reach(settings, length):
-    """(t0, t1) along the axis that a connector occupies (its socket or holes), mm."""
-    depth = length + settings.depth_clearance
-    if settings.kind == "dowel":
-        return np.stack([-depth, depth], axis=-1)
-    return np.stack([np.zeros_like(depth), depth], axis=-1)
 
 
 def cross_sections(mesh, plan):
@@ -285,7 +284,7 @@ def _sites(plan, component, settings, field, margin=0.0, boxes=None, printer=Non
     if not len(u):
         component.reason = "the section is too small to sample"
         return empty
-    too_big = False     # some site had room, but its peg would not let the piece fit the printer
+    dowel = None        # (scale, sites) for a pin where pegs have room but no piece fits them
     points = cut.offset * normal + u[:, None] * axes[0] + v[:, None] * axes[1]
     edge = shapely.distance(polygon.boundary, shapely.points(u, v))
     cells = {BELOW: _leaf_cell(plan, component.below, k), ABOVE: _leaf_cell(plan, component.above, k)}
@@ -298,33 +297,36 @@ def _sites(plan, component, settings, field, margin=0.0, boxes=None, printer=Non
         if not fits_plane.any():
             continue
         t1 = scale * settings.full_length + settings.depth_clearance
-        ok = {}
+        deep, ok = {}, {}     # room for the socket on that side; and the peg fits the printer
         for side in (ABOVE, BELOW):
-            ok[side] = fits_plane.copy()
+            deep[side] = fits_plane.copy()
             # A socket reaches t1 into one side; a dowel's holes reach t1 into both.
             for t in np.linspace(0.0, t1, int(np.ceil(t1 / (0.5 * hole))) + 1):
-                if ok[side].any():
-                    where = points[ok[side]] + (side * t) * normal
+                if deep[side].any():
+                    where = points[deep[side]] + (side * t) * normal
                     depth = _depth(field, cells[side], where) - field.pitch
-                    ok[side][ok[side]] = depth >= needed
+                    deep[side][deep[side]] = depth >= needed
+            ok[side] = deep[side].copy()
             if boxes is not None and ok[side].any():   # the peg sticks out of the other piece
                 male = component.below if side == ABOVE else component.above
-                too_big = True
                 ok[side][ok[side]] = _peg_fits(boxes[male], points[ok[side]], side * normal,
                                                axes, r, t1 - settings.depth_clearance, printer)
         if settings.kind == "dowel":
-            usable = ok[ABOVE] & ok[BELOW]
+            usable = deep[ABOVE] & deep[BELOW]
             direction = np.ones(len(points))
         else:
             usable = ok[ABOVE] | ok[BELOW]
             direction = np.where(ok[ABOVE], 1.0, -1.0)
         if usable.any():
-            component.scale = float(scale)
+            component.scale, component.kind = float(scale), settings.kind
             return points[usable], direction[usable, None] * normal
+        if dowel is None and (deep[ABOVE] & deep[BELOW]).any():
+            dowel = (scale, deep[ABOVE] & deep[BELOW])
+    if dowel is not None:   # a pin, a piece of its own, sticks out of neither piece
+        component.scale, component.kind = float(dowel[0]), "dowel"
+        return points[dowel[1]], np.tile(normal, (int(dowel[1].sum()), 1))
     smallest = min(settings.min_radius, settings.radius)
-    component.reason = ("a peg here would make its piece too big for the printer (try "
-                        "--connector dowel)" if too_big else
-                        f"too thin for a connector of circumradius {smallest:g} mm with "
+    component.reason = (f"too thin for a connector of circumradius {smallest:g} mm with "
                         f"{settings.min_wall:g} mm walls (widest inscribed radius "
                         f"{widest:.1f} mm)" if widest < settings.hole_radius(smallest)
                         + settings.min_wall else
