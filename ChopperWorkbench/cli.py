@@ -204,10 +204,9 @@ def chop_command(args, say):
     except ValueError as error:
         raise UsageError(f"{error} (see --connector-radius, --min-connector-radius, "
                          "--connector-length, --clearance, --min-wall)") from None
+    room = dict(joints.search_room(), connectors_required=not args.allow_missing_connectors)
     settings = SearchSettings(printer=args.printer, beam_width=args.beam_width,
-                              plane_spacing=args.plane_spacing, weights=weights,
-                              connector_radius=joints.min_radius, min_wall=joints.min_wall,
-                              connectors_required=not args.allow_missing_connectors,
+                              plane_spacing=args.plane_spacing, weights=weights, **room,
                               upright=args.upright,
                               normal_count=args.normals, workers=args.workers,
                               density=args.density * 1e-9, youngs_modulus=args.youngs_modulus)
@@ -276,7 +275,9 @@ def chop_command(args, say):
                     "document": doc_name, "search": {
                         **search_info, "beam_width": args.beam_width,
                         "plane_spacing_mm": args.plane_spacing, "normals": args.normals,
-                        "connector_radius_mm": args.connector_radius, "weights": weights,
+                        "connector": args.connector,
+                        "connector_radius_mm": args.connector_radius,
+                        "min_connector_radius_mm": joints.min_radius, "weights": weights,
                         "upright": args.upright, "workers": args.workers},
                     "freecad": export.freecad_version(), "warnings": model.warnings})
                 with open(os.path.join(staging, "report.json"), "w") as out:

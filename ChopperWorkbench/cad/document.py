@@ -259,8 +259,7 @@ def chop_selected(doc, source_obj, settings=None, progress=None, should_stop=Non
     joints = joints or ConnectorSettings()
     settings = settings or SearchSettings(printer=(200.0, 200.0, 200.0),
                                           weights=default_weights(joints.kind != "none"),
-                                          connector_radius=min(joints.min_radius, joints.radius),
-                                          min_wall=joints.min_wall)
+                                          **joints.search_room())
     started = time.perf_counter()
     repaired = None
     if is_mesh_object(source_obj):

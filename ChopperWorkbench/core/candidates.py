@@ -281,10 +281,12 @@ def _sections(part, normal, offsets, segments, settings):
         labels, missed = ndimage.label(inside_grid, structure=structure)[0], np.zeros(m, bool)
     inside = depth > 0
     j, iu, iv, points, depth = j[inside], iu[inside], iv[inside], points[inside], depth[inside]
-    fits = depth >= needed
+    # One pitch of margin: the field may overstate depth by about that much, and the connector
+    # placement, which these sites promise room to, keeps the same margin.
+    fits = depth - field.pitch >= needed
     for t in (-0.5 * length, 0.5 * length):
         if fits.any():
-            fits[fits] = part_depth(part, field, points[fits] + t * normal) >= needed
+            fits[fits] = part_depth(part, field, points[fits] + t * normal) - field.pitch >= needed
     return Sections(points, j, labels[j, iu, iv], fits, spacing ** 2, missed)
 
 

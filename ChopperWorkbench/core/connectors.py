@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
+import shapely.ops
 from scipy.spatial import cKDTree
 from shapely.geometry import Polygon
 
@@ -50,6 +51,17 @@ class ConnectorSettings:
             raise ValueError("connector length must be a positive length")
         if self.clearance < 0 or self.depth_clearance < 0:
             raise ValueError("clearances cannot be negative")
+
+    def search_room(self):
+        """SearchSettings fields that make the search keep room for the smallest connector:
+        its socket's radius, a reach (±length/2 on both sides) past the socket's depth, its
+        wall, and the fragility threshold τ = 1.5 × its diameter (paper §3.2.3)."""
+        smallest = min(self.min_radius, self.radius)
+        depth = smallest / self.radius * self.full_length + self.depth_clearance
+        return {"connector_radius": self.hole_radius(smallest),
+                "connector_length": 2.0 * depth, "min_wall": self.min_wall,
+                "fragility_tau": 3.0 * smallest,
+                "connectors_required": True}
 
     @property
     def full_length(self):
@@ -271,35 +283,31 @@ def _polygons(region):
 
 def _sites(plan, component, settings, field, margin=0.0, boxes=None, printer=None):
     """Candidate sites of one component at the largest size that fits it: (positions (s, 3),
-    axes (s, 3)), and component.scale / reason set. Each site's axis points into the piece that
-    holds the socket: the one above when both could. With ``boxes`` (see _leaf_boxes), a peg
-    must also leave its piece fitting the printer."""
+    axes (s, 3)), and component.scale / kind / reason set. Each site's axis points into the
+    piece that holds the socket: the one above when both could. With ``boxes`` (see
+    _leaf_boxes), a peg must also leave its piece fitting the printer; where none can, the
+    component takes dowels."""
     k = component.cut
     cut = plan.cuts[k]
     normal = np.asarray(cut.normal, float)
     axes = plane_axes(normal)
     polygon = component.polygon
-    empty = np.empty((0, 3)), np.empty((0, 3))
-    u, v = _grid(polygon, settings.radius)
-    if not len(u):
-        component.reason = "the section is too small to sample"
-        return empty
-    dowel = None        # (scale, sites) for a pin where pegs have room but no piece fits them
-    points = cut.offset * normal + u[:, None] * axes[0] + v[:, None] * axes[1]
-    edge = shapely.distance(polygon.boundary, shapely.points(u, v))
+    spacing = _spacing(polygon, settings.radius)
     cells = {BELOW: _leaf_cell(plan, component.below, k), ABOVE: _leaf_cell(plan, component.above, k)}
-    widest = float(edge.max())
+    dowel = None        # (scale, points, sites) for pins where pegs have room but do not fit
     for scale in settings.scales():
         r = scale * settings.radius
         hole = settings.hole_radius(r)
         needed = hole + settings.min_wall + margin
-        fits_plane = edge >= needed
-        if not fits_plane.any():
+        # In the plane, exactly: the section shrunk by the socket and its wall.
+        u, v = _inset_samples(polygon, needed, spacing)
+        if not len(u):
             continue
+        points = cut.offset * normal + u[:, None] * axes[0] + v[:, None] * axes[1]
         t1 = scale * settings.full_length + settings.depth_clearance
         deep, ok = {}, {}     # room for the socket on that side; and the peg fits the printer
         for side in (ABOVE, BELOW):
-            deep[side] = fits_plane.copy()
+            deep[side] = np.ones(len(points), bool)
             # A socket reaches t1 into one side; a dowel's holes reach t1 into both.
             for t in np.linspace(0.0, t1, int(np.ceil(t1 / (0.5 * hole))) + 1):
                 if deep[side].any():
@@ -321,18 +329,56 @@ def _sites(plan, component, settings, field, margin=0.0, boxes=None, printer=Non
             component.scale, component.kind = float(scale), settings.kind
             return points[usable], direction[usable, None] * normal
         if dowel is None and (deep[ABOVE] & deep[BELOW]).any():
-            dowel = (scale, deep[ABOVE] & deep[BELOW])
+            dowel = (scale, points[deep[ABOVE] & deep[BELOW]])
     if dowel is not None:   # a pin, a piece of its own, sticks out of neither piece
         component.scale, component.kind = float(dowel[0]), "dowel"
-        return points[dowel[1]], np.tile(normal, (int(dowel[1].sum()), 1))
+        return dowel[1], np.tile(normal, (len(dowel[1]), 1))
     smallest = min(settings.min_radius, settings.radius)
+    widest = _inscribed_radius(polygon)
     component.reason = (f"too thin for a connector of circumradius {smallest:g} mm with "
                         f"{settings.min_wall:g} mm walls (widest inscribed radius "
                         f"{widest:.1f} mm)" if widest < settings.hole_radius(smallest)
-                        + settings.min_wall else
+                        + settings.min_wall + margin else
                         f"no room behind the section for a socket {smallest:g} mm across and "
                         f"{smallest / settings.radius * settings.full_length:g} mm deep")
-    return empty
+    return np.empty((0, 3)), np.empty((0, 3))
+
+
+def _spacing(polygon, radius):
+    """Grid spacing for a component's sites: fine enough for a few across a small section, at
+    most MAX_SITES over a large one."""
+    spacing = min(0.5 * radius, math.sqrt(polygon.area) / 6)
+    return max(spacing, math.sqrt(polygon.area / MAX_SITES), 1e-3)
+
+
+def _inset_samples(polygon, inset, spacing):
+    """Points (u, v) of the polygon at least ``inset`` from its boundary: a grid over that inset
+    region, plus points along its edges and one inside each of its parts, so that a region
+    narrower than the grid still gets sites."""
+    region = polygon.buffer(-inset * (1 + 1e-9) - 1e-9)
+    parts = _polygons(region)
+    if not parts:
+        return np.empty(0), np.empty(0)
+    lo_u, lo_v, hi_u, hi_v = region.bounds
+    u = np.arange(lo_u + 0.5 * spacing, hi_u, spacing)
+    v = np.arange(lo_v + 0.5 * spacing, hi_v, spacing)
+    uu, vv = (a.ravel() for a in np.meshgrid(u, v, indexing="ij"))
+    inside = shapely.contains_xy(region, uu, vv)
+    extra = []
+    for part in parts:
+        extra.append(np.array(part.representative_point().coords))
+        ring = part.exterior
+        steps = max(int(ring.length / spacing), 1)
+        extra.append(np.array([ring.interpolate(d).coords[0]
+                               for d in np.linspace(0, ring.length, steps, endpoint=False)]))
+    extra = np.vstack(extra)
+    return np.concatenate([uu[inside], extra[:, 0]]), np.concatenate([vv[inside], extra[:, 1]])
+
+
+def _inscribed_radius(polygon):
+    """Radius (mm) of the largest circle inside the polygon."""
+    centre = shapely.ops.polylabel(polygon, tolerance=1e-3)
+    return float(polygon.boundary.distance(centre))
 
 
 def _leaf_boxes(mesh, plan):
@@ -362,19 +408,6 @@ def _peg_fits(box, points, axis, plane_axes_, radius, length, printer):
     extents = (np.maximum(high, projected.max(axis=1))
                - np.minimum(low, projected.min(axis=1)))
     return obb.theta(extents, printer)[0] == 1
-
-
-def _grid(polygon, radius):
-    """Grid points (u, v) inside the polygon: spacing fine enough for a few sites across a small
-    section, at most MAX_SITES."""
-    lo_u, lo_v, hi_u, hi_v = polygon.bounds
-    spacing = min(0.5 * radius, math.sqrt(polygon.area) / 6)
-    spacing = max(spacing, math.sqrt(polygon.area / MAX_SITES), 1e-3)
-    u = np.arange(lo_u + 0.5 * spacing, hi_u, spacing)
-    v = np.arange(lo_v + 0.5 * spacing, hi_v, spacing)
-    uu, vv = (a.ravel() for a in np.meshgrid(u, v, indexing="ij"))
-    inside = shapely.contains_xy(polygon, uu, vv)
-    return uu[inside], vv[inside]
 
 
 def _leaf_cell(plan, leaf, k):

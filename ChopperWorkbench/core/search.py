@@ -136,11 +136,11 @@ def _rejection_advice(problem, rejections):
     counted = ", ".join(f"{count} by {name}" for name, count in
                         sorted(rejections.items(), key=lambda kv: -kv[1]) if count)
     hints = []
-    radius = problem.connector_radius
     if rejections.get("connector"):
-        hints.append(f"a smaller --min-connector-radius than {radius:g} mm (a connector must "
-                     "fit every cross-section), --allow-missing-connectors (glue where none "
-                     "fits) or --connector none")
+        hints.append(f"a smaller --min-connector-radius (a socket {problem.connector_radius:g} mm "
+                     f"in radius with {problem.min_wall:g} mm walls must fit every "
+                     "cross-section), --allow-missing-connectors (glue where none fits) or "
+                     "--connector none")
     if rejections.get("fragility"):
         hints.append(f"a smaller --min-connector-radius (fins thinner than "
                      f"{problem.fragility_tau:g} mm = 3 × it are refused)")
