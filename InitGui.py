@@ -58,3 +58,16 @@ ChopperWorkbench.ToolTip = QT_TRANSLATE_NOOP(
 )
 ChopperWorkbench.Icon = _chopper_icon_path()
 FreeCADGui.addWorkbench(ChopperWorkbench())
+
+
+def _add_preferences():
+    """Edit → Preferences → Chopper, available before the workbench is first activated."""
+    try:
+        from ChopperWorkbench.gui import preferences
+        preferences.register()
+    except Exception as error:  # never keep FreeCAD from starting
+        import FreeCAD
+        FreeCAD.Console.PrintWarning("Chopper: no preferences page: %s\n" % error)
+
+
+_add_preferences()

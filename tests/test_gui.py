@@ -80,8 +80,80 @@ try:
     res["active_with_box"] = Gui.isCommandActive("Chopper_Chop")
     res["objects_before"] = [o.Name for o in doc.Objects]
     Gui.runCommand("Chopper_Chop")
-    res["objects_after"] = [o.Name for o in doc.Objects]
-    res["undo"] = list(doc.UndoNames)
+    if not res["missing"]:
+        from ChopperWorkbench.gui import task_panel
+        import time
+
+        def wait(panel, seconds=120):
+            end = time.time() + seconds
+            while (panel.running or panel.timer.isActive()) and time.time() < end:
+                QtGui.QApplication.processEvents()
+                time.sleep(0.02)
+
+        task_panel.ACTIVE[0].reject()       # opened on the box: closing it changes nothing
+        # Cancel during a search that takes long: a big sphere for a tiny printer.
+        ball = doc.addObject("Part::Sphere", "Ball")
+        ball.Radius = 150
+        doc.recompute()
+        res["objects_before"] = [o.Name for o in doc.Objects]
+        Gui.Selection.clearSelection()
+        Gui.Selection.addSelection(ball)
+        Gui.runCommand("Chopper_Chop")
+        panel = task_panel.ACTIVE[0]
+        for axis in panel.size:
+            axis.setValue(20.0)
+        panel.accept()
+        res["running_after_ok"] = panel.running
+        t = time.time()
+        while time.time() - t < 1.0:
+            QtGui.QApplication.processEvents()
+        panel.reject()
+        res["after_cancel"] = [o.Name for o in doc.Objects]
+        res["undo_after_cancel"] = list(doc.UndoNames)
+        res["panel_closed"] = not task_panel.ACTIVE
+
+        # Then a real chop, with the panel's values set as a user would.
+        Gui.Selection.clearSelection()
+        Gui.Selection.addSelection(box)
+        Gui.runCommand("Chopper_Chop")
+        panel = task_panel.ACTIVE[0]
+        res["presets"] = [panel.preset.itemText(i) for i in range(panel.preset.count())]
+        panel.preset.setCurrentIndex(res["presets"].index("Custom"))
+        for axis, v in zip(panel.size, (6.0, 12.0, 12.0)):
+            axis.setValue(v)
+        panel.beam.setValue(1)
+        panel.spacing.setValue(2.0)
+        panel.min_radius.setValue(1.0)
+        panel.radius.setValue(1.5)
+        panel.accept()
+        wait(panel)
+        res["status"] = panel.status.text() if task_panel.ACTIVE else "closed after the chop"
+        res["objects_after"] = [o.Name for o in doc.Objects]
+        res["undo"] = list(doc.UndoNames)
+        chop = panel.chop
+        if chop is not None:
+            from ChopperWorkbench.cad import document
+            pieces = document.pieces_of(chop)
+            res["pieces"] = len(pieces)
+            res["tree"] = sorted(o.Name for o in chop.ViewObject.claimChildren())
+            res["source_visible"] = box.ViewObject.Visibility
+            joined = document.connectors_of(chop)
+            res["connectors"] = len(joined)
+            if joined:
+                target = joined[0]
+                female = target.Female
+                before = female.Shape.Volume
+                chop.Clearance = 0.4
+                doc.recompute()
+                res["female_volume_change"] = female.Shape.Volume - before
+            view.fitAll()
+            view.saveImage(os.environ["CHOPPER_GUI_PNG"].replace(".png", "_chopped.png"),
+                           800, 600, "White")
+            doc.undo()
+            res["after_undo"] = [o.Name for o in doc.Objects]
+    else:
+        res["objects_after"] = [o.Name for o in doc.Objects]
+        res["undo"] = list(doc.UndoNames)
 except Exception:
     res["errors"].append(traceback.format_exc())
 finally:
@@ -124,7 +196,7 @@ def bare(tmp_path_factory):
 def _assert_workbench_loaded(result):
     assert result["workbench"] == "ChopperWorkbench"
     assert result["workbench_class"] == "ChopperWorkbench"
-    assert result["commands"] == ["Chopper_Chop"]
+    assert set(result["commands"]) >= {"Chopper_Chop", "Chopper_PlaceConnectors"}
     assert result["active_without_selection"] is False
     assert result["active_with_box"] is True
 
@@ -179,17 +251,20 @@ def test_chop_with_dependencies(bare, tmp_path):
     assert result["missing"] == []
     assert WARNING not in log
 
+    # Cancel during the search: the worker was running, and nothing was added or recorded.
+    assert result["running_after_ok"] is True
+    assert result["after_cancel"] == result["objects_before"]
+    assert result["undo_after_cancel"] == []
+    assert result["panel_closed"] is True
+    # The printer presets of real machines, then a chop through the panel's OK.
+    assert {"Prusa MK4", "Bambu Lab A1 mini", "Voron 2.4", "Custom"} <= set(result["presets"])
     added = [n for n in result["objects_after"] if n not in result["objects_before"]]
-    document_py = REPO / "ChopperWorkbench" / "cad" / "document.py"
-    if document_py.exists() and "def chop_selected" in document_py.read_text():
-        # The real pipeline: new objects, one undo step named Chop, no error box.
-        assert result["boxes"] == [], "Chop failed in the GUI: %s" % result["boxes"]
-        assert added
-        assert result["undo"][:1] == ["Chop"]
-    else:
-        # The cad layer is not written yet: the error is shown on one line and
-        # the aborted transaction leaves the document as it was.
-        print("Chop failed as expected without the cad layer:", result["boxes"])
-        assert [b["title"] for b in result["boxes"]] == ["Chop failed"]
-        assert "\n" not in result["boxes"][0]["text"]
-        assert added == []
+    assert result["boxes"] == [], "Chop failed in the GUI: %s" % result["boxes"]
+    assert added, result["status"]
+    assert result["undo"][:1] == ["Chop"]
+    assert result["pieces"] >= 2 and result["source_visible"] is False
+    assert all(n in result["tree"] for n in added if n.startswith(("Piece", "CutPlane")))
+    # Editing the Chop's clearance recomputes the sockets: the female piece loses volume.
+    assert result["connectors"] >= 1 and result["female_volume_change"] < 0
+    # One undo takes the document back to the source alone.
+    assert result["after_undo"] == result["objects_before"]

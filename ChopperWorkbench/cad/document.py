@@ -236,6 +236,18 @@ def _drop_failed_connectors(doc, added, connectors, pieces, layout):
     return bool(failed)
 
 
+def remove_chop(chop):
+    """Delete a Chop with its planes, pieces and connectors (a repaired mesh copy it was cut
+    from too); the source is shown again in the GUI."""
+    doc, source = chop.Document, chop.Source
+    for obj in connectors_of(chop) + pieces_of(chop) + planes_of(chop) + [chop]:
+        doc.removeObject(obj.Name)
+    if source is not None and source.Name.startswith("Repaired") and not source.InList:
+        doc.removeObject(source.Name)
+    elif source is not None and App.GuiUp:
+        source.ViewObject.Visibility = True
+
+
 def connectors_of(chop):
     found = {o.Name: o for o in chop.InList if _is(o, features.Connector)}.values()
     return sorted(found, key=lambda o: o.Name)
@@ -252,46 +264,84 @@ def planes_of(chop):
     return sorted(found, key=lambda o: o.Name)
 
 
+def default_settings(joints, printer=(200.0, 200.0, 200.0)):
+    """The search's settings for a printer and ConnectorSettings: the paper's, with room kept
+    for the smallest connector (none for glue only)."""
+    return SearchSettings(printer=tuple(printer), weights=default_weights(joints.kind != "none"),
+                          **joints.search_room())
+
+
+class ChopJob:
+    """One chop in two halves: ``run`` (the search and the connector placement: slow, reads only
+    copies taken here, so it may run in a worker thread) and ``build`` (adds the result to the
+    document: main thread). Until ``build`` the document is untouched."""
+
+    def __init__(self, source_obj, settings=None, joints=None, avoid=(), prefer=()):
+        self.source = source_obj
+        self.joints = joints or ConnectorSettings()
+        self.settings = settings or default_settings(self.joints)
+        self.avoid, self.prefer = list(avoid), list(prefer)
+        self.changes = []
+        if is_mesh_object(source_obj):
+            self.mesh, self.changes = source_mesh(source_obj)
+            self.shape = None
+        else:
+            self.shape, self.mesh = source_solid(source_obj).copy(), None
+        self.plan = self.layout = None
+        self.seconds = 0.0
+
+    def run(self, progress=None, should_stop=None):
+        """Search and place the connectors; raises SearchError, Cancelled or ShapeError."""
+        started = time.perf_counter()
+        if self.shape is None:
+            self.plan, info, mesh = plan_for_mesh(self.mesh, self.settings, progress, should_stop)
+        else:
+            self.plan, info, mesh = plan_for(self.shape, self.settings, progress, should_stop,
+                                             self.avoid, self.prefer)
+        if should_stop and should_stop():
+            from ..core.search import Cancelled
+            raise Cancelled("search cancelled")
+        self.layout = connector_layout(mesh, self.plan, self.settings.printer, self.joints,
+                                       info["deflection_mm"])
+        self.seconds = time.perf_counter() - started
+
+    def build(self, doc):
+        """Add the Chop for the result of ``run``; returns it. The source is hidden in the GUI,
+        never modified; a mesh that had to be repaired is chopped from a repaired copy."""
+        repaired = None
+        if self.changes:
+            from . import meshes
+            App.Console.PrintWarning(f"Chopper: '{self.source.Label}' repaired: "
+                                     + "; ".join(self.changes) + "\n")
+            repaired = doc.addObject("Mesh::Feature", "Repaired")
+            repaired.Label = f"{self.source.Label} (repaired)"
+            repaired.Mesh = meshes.to_freecad(self.mesh)
+        try:
+            chop = build(doc, repaired or self.source, self.plan, self.settings, self.avoid,
+                         self.prefer, layout=self.layout, joints=self.joints)
+        except BaseException:
+            if repaired is not None:
+                doc.removeObject(repaired.Name)
+            raise
+        App.Console.PrintMessage(f"Chopper: {len(self.plan.leaves)} pieces, "
+                                 f"{len(self.layout.connectors)} connectors in "
+                                 f"{self.seconds:.1f} s\n")
+        for component, reason in self.layout.missing():
+            App.Console.PrintWarning(f"Chopper: cut {component.cut + 1}: a section of "
+                                     f"{component.area:.0f} mm² has no connector: {reason}\n")
+        if App.GuiUp:
+            for obj in (self.source, repaired):
+                if obj is not None:
+                    obj.ViewObject.Visibility = False
+        return chop
+
+
 def chop_selected(doc, source_obj, settings=None, progress=None, should_stop=None, joints=None):
     """Chop a document object with the given (default: 200 mm cube printer) search settings and
-    ConnectorSettings (default: pentagonal pegs). Returns the Chop; the source object is hidden
-    in the GUI, never modified."""
-    joints = joints or ConnectorSettings()
-    settings = settings or SearchSettings(printer=(200.0, 200.0, 200.0),
-                                          weights=default_weights(joints.kind != "none"),
-                                          **joints.search_room())
-    started = time.perf_counter()
-    repaired = None
-    if is_mesh_object(source_obj):
-        mesh, changes = source_mesh(source_obj)
-        plan, info, mesh = plan_for_mesh(mesh, settings, progress, should_stop)
-        if changes:  # the pieces are cut from a repaired copy; the user's mesh stays as it was
-            from . import meshes
-            App.Console.PrintWarning(f"Chopper: '{source_obj.Label}' repaired: "
-                                     + "; ".join(changes) + "\n")
-            repaired = doc.addObject("Mesh::Feature", "Repaired")
-            repaired.Label = f"{source_obj.Label} (repaired)"
-            repaired.Mesh = meshes.to_freecad(mesh)
-    else:
-        plan, info, mesh = plan_for(source_solid(source_obj), settings, progress, should_stop)
-    try:
-        layout = connector_layout(mesh, plan, settings.printer, joints, info["deflection_mm"])
-        chop = build(doc, repaired or source_obj, plan, settings, layout=layout, joints=joints)
-    except BaseException:
-        if repaired is not None:
-            doc.removeObject(repaired.Name)
-        raise
-    App.Console.PrintMessage(f"Chopper: {len(plan.leaves)} pieces, "
-                             f"{len(layout.connectors)} connectors in "
-                             f"{time.perf_counter() - started:.1f} s\n")
-    for component, reason in layout.missing():
-        App.Console.PrintWarning(f"Chopper: cut {component.cut + 1}: a section of "
-                                 f"{component.area:.0f} mm² has no connector: {reason}\n")
-    if App.GuiUp:
-        for obj in (source_obj, repaired):
-            if obj is not None:
-                obj.ViewObject.Visibility = False
-    return chop
+    ConnectorSettings (default: pentagonal pegs), in one go. Returns the Chop."""
+    job = ChopJob(source_obj, settings, joints)
+    job.run(progress, should_stop)
+    return job.build(doc)
 
 
 def connector_layout(mesh, plan, printer, joints, deflection=0.0):

@@ -1,4 +1,5 @@
-"""Write a chop's pieces (STEP, STL), its document and report.json, all or nothing.
+"""Write a chop's pieces (STEP, STL, 3MF; as assembled or laid on the printer), its document and
+report.json, all or nothing.
 
 Files go to a hidden staging folder beside the destination and are moved into place only once
 every one is complete, so a failure never leaves a half-written output folder."""
@@ -9,6 +10,8 @@ import os
 import re
 import shutil
 import tempfile
+
+import numpy as np
 
 import FreeCAD as App
 import Import
@@ -60,33 +63,132 @@ def file_stem(label):
     return re.sub(r"[^A-Za-z0-9._-]+", "_", label).strip("_") or "piece"
 
 
-def write_pieces(chop, folder, mesh_step=False):
-    """The files of each piece: .step and .stl for a solid piece; .stl and .3mf for a mesh piece
-    (and .step when ``mesh_step``: a solid with one face per triangle). Returns
-    [{name, step, stl, 3mf}] in piece order, None for a file not written."""
-    from ..core import meshcut
-    from . import meshes
+FORMATS = ("step", "stl", "3mf")
+POSES = ("assembly", "print")
+
+
+def write_pieces(chop, folder, mesh_step=False, formats=None, pose="assembly"):
+    """The files of each piece and dowel pin. ``formats`` None: .step and .stl for a solid piece;
+    .stl and .3mf for a mesh piece (and .step when ``mesh_step``: a solid with one face per
+    triangle); else exactly the formats given (a subset of FORMATS) for every piece. ``pose``
+    "assembly": where the pieces sit in the model; "print": each laid on the printer's bed
+    (see print_transform). Returns [{name, step, stl, 3mf}] in piece order, None for a file not
+    written; in the print pose each entry also has ``print_transform`` (4 × 4, model → file; a
+    solid's tessellation is moved on by up to its chord error, so that it too starts at 0)."""
+    if pose not in POSES:
+        raise ValueError(f"unknown pose '{pose}'; use one of {', '.join(POSES)}")
+    unknown = set(formats or ()) - set(FORMATS)
+    if unknown or formats is not None and not formats:
+        raise ValueError(f"unknown or no formats {sorted(unknown)}; use {', '.join(FORMATS)}")
     written = []
     pins = [c for c in connectors_of(chop) if c.Type == "Dowel"]
     for piece in pieces_of(chop) + pins:
+        is_mesh = isinstance(piece.Proxy, features.MeshPiece)
+        wanted = formats or (("stl", "3mf") + (("step",) if mesh_step else ()) if is_mesh
+                             else ("step", "stl"))
         stem = file_stem(piece.Label)
-        files = {"name": piece.Label, "step": None, "stl": stem + ".stl", "3mf": None}
-        if isinstance(piece.Proxy, features.MeshPiece):
-            mesh = meshes.to_trimesh(piece.Mesh)
-            meshcut.write_stl(os.path.join(folder, files["stl"]), mesh)
-            files["3mf"] = stem + ".3mf"
-            meshcut.write_3mf(os.path.join(folder, files["3mf"]), {piece.Label: mesh})
-            if mesh_step:
-                files["step"] = stem + ".step"
-                shapes.solid_from_mesh(mesh).exportStep(os.path.join(folder, files["step"]))
+        files = {"name": piece.Label, "step": None, "stl": None, "3mf": None}
+        for kind in FORMATS:
+            if kind in wanted:
+                files[kind] = f"{stem}.{kind}"
+        matrix = print_transform(piece) if pose == "print" else None
+        if matrix is not None:
+            files["print_transform"] = matrix.tolist()
+        paths = {k: os.path.join(folder, files[k]) for k in FORMATS if files[k]}
+        if is_mesh:
+            _write_mesh(piece, paths, matrix)
         else:
-            files["step"] = stem + ".step"
-            Import.export([piece], os.path.join(folder, files["step"]))
-            mesh = MeshPart.meshFromShape(Shape=piece.Shape, LinearDeflection=STL_DEFLECTION_MM,
-                                          AngularDeflection=0.2, Relative=False)
-            mesh.write(os.path.join(folder, files["stl"]))
+            _write_solid(piece, paths, matrix)
         written.append(files)
     return written
+
+
+def _write_mesh(piece, paths, matrix):
+    from ..core import meshcut
+    from . import meshes
+    mesh = meshes.to_trimesh(piece.Mesh)
+    if matrix is not None:
+        mesh.apply_transform(matrix)
+    if "stl" in paths:
+        meshcut.write_stl(paths["stl"], mesh)
+    if "3mf" in paths:
+        meshcut.write_3mf(paths["3mf"], {piece.Label: mesh})
+    if "step" in paths:
+        shapes.solid_from_mesh(mesh).exportStep(paths["step"])
+
+
+def _write_solid(piece, paths, matrix):
+    shape = piece.Shape
+    if matrix is not None:
+        shape = shape.copy()
+        shape.transformShape(shapes.to_matrix(matrix[:3, :3], matrix[:3, 3]))
+    if "step" in paths:
+        if matrix is None:
+            Import.export([piece], paths["step"])   # keeps the piece's name and colour
+        else:
+            shape.exportStep(paths["step"])
+    if "stl" in paths or "3mf" in paths:
+        mesh = MeshPart.meshFromShape(Shape=shape, LinearDeflection=STL_DEFLECTION_MM,
+                                      AngularDeflection=0.2, Relative=False)
+        if matrix is not None:   # a chord inside a curved face: the mesh's own box goes to 0
+            box = mesh.BoundBox
+            mesh.translate(-box.XMin, -box.YMin, -box.ZMin)
+        if "stl" in paths:
+            mesh.write(paths["stl"])
+        if "3mf" in paths:
+            from ..core import meshcut
+            from . import meshes
+            meshcut.write_3mf(paths["3mf"], {piece.Label: meshes.to_trimesh(mesh)})
+
+
+def print_transform(obj):
+    """(4, 4) rigid transform laying a piece (or dowel pin) on the printer's bed: turned by its
+    PrintRotation (a pin: its axis upright, so its round section and chamfered ends print without
+    support) and moved so that its box's minimum corner is at the origin."""
+    if isinstance(obj.Proxy, features.Connector):
+        turn = np.array(obj.Placement.Rotation.toMatrix().A, float).reshape(4, 4)[:3, :3]
+        rotation = turn.T
+    else:
+        rotation = features.Piece.print_rotation(obj)
+    if isinstance(obj.Proxy, features.MeshPiece):
+        from . import meshes
+        vertices = meshes.to_trimesh(obj.Mesh).vertices @ rotation.T
+        low = vertices.min(axis=0) if len(vertices) else np.zeros(3)
+    else:
+        turned = obj.Shape.copy()
+        turned.transformShape(shapes.to_matrix(rotation))
+        box = turned.optimalBoundingBox()
+        low = np.array([box.XMin, box.YMin, box.ZMin])
+    matrix = np.eye(4)
+    matrix[:3, :3], matrix[:3, 3] = rotation, -low
+    return matrix
+
+
+def export_chop(chop, folder, formats=("step", "stl"), pose="assembly", overwrite=False):
+    """Write every piece and dowel pin of a recomputed chop in ``formats`` and ``pose`` (see
+    write_pieces), and report.json, into ``folder``, all or nothing (staged_folder: a folder
+    holding files is refused unless ``overwrite``, and is then replaced). Returns the paths
+    written."""
+    stale = [o.Label for o in pieces_of(chop) + connectors_of(chop)
+             if {"Touched", "Invalid", "Error"} & set(o.State)]
+    if stale:
+        raise shapes.ShapeError(f"{', '.join(stale)} not up to date or broken; recompute the "
+                                "document first")
+    folder = os.path.abspath(folder)
+    if os.path.isdir(folder) and os.listdir(folder) and not overwrite:
+        raise shapes.ShapeError(f"{folder} already holds files; choose an empty or new folder, "
+                                "or allow replacing it")
+    with staged_folder(folder, overwrite) as staging:
+        files = write_pieces(chop, staging, formats=tuple(formats), pose=pose)
+        source = chop.Document.FileName or chop.Source.Label
+        data = report(chop, source, files, {}, {"pose": pose, "formats": list(formats),
+                                                "freecad": freecad_version()})
+        data["input"]["path"] = source       # a label, when the document is not saved
+        data["input"]["object"] = chop.Source.Label
+        with open(os.path.join(staging, "report.json"), "w") as out:
+            json.dump(data, out, indent=1)
+        names = sorted(os.listdir(staging))
+    return [os.path.join(folder, name) for name in names]
 
 
 def piece_volume(piece):

@@ -11,6 +11,8 @@ import traceback
 import FreeCAD
 import FreeCADGui
 
+from .selection import chop_source, selected_chop
+
 translate = FreeCAD.Qt.translate
 QT_TRANSLATE_NOOP = FreeCAD.Qt.QT_TRANSLATE_NOOP
 
@@ -20,7 +22,7 @@ REQUIRED_PACKAGES = ("numpy", "scipy", "trimesh", "shapely", "networkx", "rtree"
                      "manifold3d")
 
 # Command names, in toolbar and menu order.
-COMMANDS = ["Chopper_Chop"]
+COMMANDS = ["Chopper_Chop", "Chopper_PlaceConnectors", "Chopper_Explode", "Chopper_Export"]
 
 ICON_DIR = os.path.join(
     os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
@@ -90,26 +92,6 @@ def missing_message(missing):
     ).format(", ".join(missing), install_hint(missing))
 
 
-def chop_source(selection):
-    """The one selected object Chop can work on, or None.
-
-    A shape (solid, part, body ...) or a mesh feature, alone in the selection.
-    IsActive calls this on every GUI update, so it stays cheap and quiet.
-    """
-    if len(selection) != 1:
-        return None
-    obj = selection[0]
-    try:
-        if obj.isDerivedFrom("Mesh::Feature"):
-            return obj
-        shape = getattr(obj, "Shape", None)
-        if shape is not None and not shape.isNull():
-            return obj
-    except Exception:  # a broken link or a half-deleted object: not choppable
-        pass
-    return None
-
-
 def _message_box(title, text):
     # PySide here is FreeCAD's shim: on 0.20 it has no QtWidgets, and QtGui
     # re-exports the widget classes (also true on 1.x).
@@ -123,8 +105,25 @@ def _message_box(title, text):
     box.exec_()
 
 
+def _dependencies_present():
+    """True, or say what is missing (Report view and a message box) and return False."""
+    missing = missing_python_packages()
+    if not missing:
+        return True
+    FreeCAD.Console.PrintWarning(missing_message(missing) + "\n")
+    _message_box(
+        translate("Chopper", "Chopper: missing Python packages"),
+        translate(
+            "Chopper",
+            "Chop needs these Python packages: {0}\n\n"
+            "Install them with:\n{1}\n\nthen restart FreeCAD.",
+        ).format(", ".join(missing), install_hint(missing)),
+    )
+    return False
+
+
 class ChopCommand:
-    """Chop the selected object into printable pieces with default settings."""
+    """Open the Chop task panel for the selected solid or mesh."""
 
     def GetResources(self):
         return {
@@ -141,42 +140,74 @@ class ChopCommand:
         return chop_source(FreeCADGui.Selection.getSelection()) is not None
 
     def Activated(self):
-        missing = missing_python_packages()
-        if missing:
-            FreeCAD.Console.PrintWarning(missing_message(missing) + "\n")
-            _message_box(
-                translate("Chopper", "Chopper: missing Python packages"),
-                translate(
-                    "Chopper",
-                    "Chop needs these Python packages: {0}\n\n"
-                    "Install them with:\n{1}\n\nthen restart FreeCAD.",
-                ).format(", ".join(missing), install_hint(missing)),
-            )
+        if not _dependencies_present():
             return
         obj = chop_source(FreeCADGui.Selection.getSelection())
         if obj is None:
             return
-        doc = obj.Document
-        # One undo step for the whole chop. The work goes through doCommand so
-        # that it is echoed to the Python console and recorded in macros.
-        doc.openTransaction("Chop")
+        open_task_panel(obj)
+
+
+def open_task_panel(source, previous=None):
+    """Show the Chop task panel for ``source`` (``previous``: a Chop whose settings it starts
+    from, replaced by the new result)."""
+    if FreeCADGui.Control.activeDialog():
+        _message_box(translate("Chopper", "Chopper"),
+                     translate("Chopper", "Close the open task panel first."))
+        return None
+    from .task_panel import ChopTaskPanel
+    panel = ChopTaskPanel(source, previous)
+    FreeCADGui.Control.showDialog(panel)
+    return panel
+
+
+class PlaceConnectorsCommand:
+    """Place the connectors of the selected Chop again, for its cuts as they are now."""
+
+    def GetResources(self):
+        return {
+            "Pixmap": os.path.join(ICON_DIR, "Chopper_PlaceConnectors.svg"),
+            "MenuText": QT_TRANSLATE_NOOP("Chopper_PlaceConnectors", "Place connectors"),
+            "ToolTip": QT_TRANSLATE_NOOP(
+                "Chopper_PlaceConnectors",
+                "Place the connectors of the selected chop again, after a cut plane "
+                "was moved or the connector settings changed",
+            ),
+        }
+
+    def IsActive(self):
+        return selected_chop() is not None
+
+    def Activated(self):
+        chop = selected_chop()
+        if chop is None or not _dependencies_present():
+            return
+        doc = chop.Document
+        doc.openTransaction("Place connectors")
         try:
             FreeCADGui.addModule("ChopperWorkbench.cad.document")
             FreeCADGui.doCommand(
-                "chop = ChopperWorkbench.cad.document.chop_selected("
-                "App.getDocument(%r), App.getDocument(%r).getObject(%r))"
-                % (doc.Name, doc.Name, obj.Name)
-            )
+                "ChopperWorkbench.cad.document.place_connectors("
+                "App.getDocument(%r).getObject(%r))" % (doc.Name, chop.Name))
         except Exception as exc:
             doc.abortTransaction()
             FreeCAD.Console.PrintError(traceback.format_exc())
             lines = str(exc).strip().splitlines()
-            _message_box(
-                translate("Chopper", "Chop failed"),
-                type(exc).__name__ + (": " + lines[0] if lines else ""),
-            )
+            _message_box(translate("Chopper", "Placing connectors failed"),
+                         type(exc).__name__ + (": " + lines[0] if lines else ""))
             return
         doc.commitTransaction()
 
 
-FreeCADGui.addCommand("Chopper_Chop", ChopCommand())
+def _register():
+    from .explode import ExplodeCommand
+    from .export_command import ExportCommand
+    for name, command in (("Chopper_Chop", ChopCommand()),
+                          ("Chopper_PlaceConnectors", PlaceConnectorsCommand()),
+                          ("Chopper_Explode", ExplodeCommand()),
+                          ("Chopper_Export", ExportCommand())):
+        if name not in FreeCADGui.listCommands():
+            FreeCADGui.addCommand(name, command)
+
+
+_register()

@@ -31,6 +31,12 @@ class ViewProviderChop(ViewProvider):
         return (document.planes_of(self.Object) + document.pieces_of(self.Object)
                 + document.connectors_of(self.Object))
 
+    def doubleClicked(self, vobj):
+        """Reopen the Chop task panel with this chop's settings, to change them and re-run."""
+        from .commands import open_task_panel
+        open_task_panel(self.Object.Source, self.Object)
+        return True
+
     def getIcon(self):
         import os
         import ChopperWorkbench
@@ -42,9 +48,12 @@ def attach(obj):
     """Give a new Chopper object its view provider and look."""
     from ..cad import features
     proxy = obj.Proxy
+    # A Python feature's view is drawn only once its view provider has a proxy.
     if isinstance(proxy, features.Chop):
         ViewProviderChop(obj.ViewObject)
-    elif isinstance(proxy, features.CutPlane):
+    else:
+        ViewProvider(obj.ViewObject)
+    if isinstance(proxy, features.CutPlane):
         obj.ViewObject.Transparency = 80
         obj.ViewObject.ShapeColor = (0.9, 0.2, 0.2)
         obj.ViewObject.Visibility = False
