@@ -312,7 +312,7 @@ def _sites(plan, component, settings, field, margin=0.0, boxes=None, printer=Non
             for t in np.linspace(0.0, t1, int(np.ceil(t1 / (0.5 * hole))) + 1):
                 if deep[side].any():
                     where = points[deep[side]] + (side * t) * normal
-                    depth = _depth(field, cells[side], where) - field.pitch
+                    depth = _depth(field, cells[side], where)
                     deep[side][deep[side]] = depth >= needed
             ok[side] = deep[side].copy()
             if boxes is not None and ok[side].any():   # the peg sticks out of the other piece
@@ -416,7 +416,9 @@ def _leaf_cell(plan, leaf, k):
 
 
 def _depth(field, cell, points):
-    depth = field.distance(points)
+    """Depth (n,) mm of points in a piece: the distance field less one pitch (it may overstate
+    that much), and the exact distance to the piece's other cut planes."""
+    depth = field.distance(points) - field.pitch
     for normal, offset, side in cell:
         depth = np.minimum(depth, side * (points @ np.asarray(normal, float) - offset))
     return depth

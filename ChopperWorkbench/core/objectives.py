@@ -155,11 +155,12 @@ class Connector(Objective):
     """f_connector = max(max_G A_G / a_G − T_c, 0), ∞ when a component has no feasible site
     (eq. 4). A_G: area of cross-section component G; a_G: area of the convex hull of its feasible
     connector sites grown by the connector radius. Sites of earlier cuts that the new plane
-    passes within a connector radius of are lost, and their components split by it."""
+    passes within a connector radius and a wall of are lost, and their components split by it."""
     name = "connector"
 
     def batch(self, problem, b):
         sections, radius = b.cuts.sections, problem.connector_radius
+        clear = radius + problem.min_wall     # a site this near the new plane loses its wall
         offsets = b.cuts.offsets[b.rows]
         normal = b.cuts.normal
         worst = np.full(b.m, b.tree.state.connector_worst_outside(b.target, b.tree))
@@ -182,7 +183,7 @@ class Connector(Objective):
             for row, d in enumerate(offsets):
                 for side in (h < d, h >= d):
                     if side.any():
-                        keep = record.feasible & side & (np.abs(h - d) >= radius)
+                        keep = record.feasible & side & (np.abs(h - d) >= clear)
                         worst[row] = max(worst[row], component_ratio(
                             record.points[side], keep[side], record.cell_area, radius,
                             record.normal))

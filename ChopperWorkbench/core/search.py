@@ -265,7 +265,8 @@ def _next_records(tree, target, batch, j, problem):
         h = record.points @ normal
         for side in (h < offset, h >= offset):
             if side.any():
-                feasible = (record.feasible & (np.abs(h - offset) >= radius))[side]
+                clear = radius + problem.min_wall   # nearer, the socket loses its wall
+                feasible = (record.feasible & (np.abs(h - offset) >= clear))[side]
                 records.append(_record(record.normal, record.points[side], feasible,
                                        record.cell_area, radius))
     sections = batch.sections
