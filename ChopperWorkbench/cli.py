@@ -286,7 +286,10 @@ def chop_command(args, say):
                 App.closeDocument(doc.Name)
     except (shapes.ShapeError, SearchError) as error:
         raise UsageError(str(error)) from None
-    say(f"{len(files)} pieces written to {os.path.abspath(args.out)} in {timings['total']:.1f} s")
+    pins = sum(1 for piece in data["pieces"] if piece.get("pin"))
+    say(f"{len(files) - pins} pieces" + (f" and {pins} dowel pins" if pins else "")
+        + f", {len(data['connectors'])} connectors, written to {os.path.abspath(args.out)} in "
+        f"{timings['total']:.1f} s")
     return EXIT_OK
 
 

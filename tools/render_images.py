@@ -5,7 +5,7 @@
 
 writes docs/images/demo_source.png, demo_pieces.png and demo_cuts.png (900x600, white).
 FreeCAD runs with a throw-away HOME, so the user's own configuration is never read or written,
-and the document is never saved: the exploded copies made for the picture stay out of it.
+and the document is never saved (the clipped planes made for the cuts picture stay out of it).
 """
 
 import sys
@@ -21,7 +21,6 @@ NAMES = ("demo_source.png", "demo_pieces.png", "demo_cuts.png")
 FREECAD = freecad_gui.FREECAD_CANDIDATES[0]  # named in the message when missing
 TIMEOUT_S = 180
 WIDTH, HEIGHT = 900, 600
-EXPLODE = 0.08  # of the model diagonal, piece by piece away from the model centre
 
 # Runs inside FreeCAD's GUI; paths come in through the environment.
 GUI_SCRIPT = r'''
@@ -73,23 +72,18 @@ try:
     source.ViewObject.ShapeColor = (0.55, 0.65, 0.8)
     shoot("demo_source.png", [source])
 
-    # Exploded view: plain Part::Feature copies, moved away from the model centre. The Pieces'
-    # own Placement would be recomputed from the cuts, and the document is never saved.
+    # Exploded view: the workbench's own Chopper_Explode (a view-only offset per piece, along
+    # the cut normals), so the picture shows what a user sees. Pegs stand on their pieces'
+    # faces, sockets open in the faces they face.
     box = source.Shape.BoundBox
-    centre, push = box.Center, %(explode)f * box.DiagonalLength
-    copies = []
+    from ChopperWorkbench.gui import explode
     for piece in pieces:
-        shape = piece.Shape.copy()
-        away = shape.BoundBox.Center - centre
-        if away.Length > 1e-9:
-            shape.translate(away.normalize() * push)
-        copy = doc.addObject("Part::Feature", piece.Name + "_exploded")
-        copy.Shape = shape
-        copy.ViewObject.ShapeColor = piece.ViewObject.ShapeColor  # the workbench's palette
-        copy.ViewObject.DisplayMode = "Flat Lines"
-        copy.ViewObject.LineWidth = 1.5
-        copies.append(copy)
-    shoot("demo_pieces.png", copies)
+        piece.ViewObject.DisplayMode = "Flat Lines"
+        piece.ViewObject.LineWidth = 1.5
+    explode.set_exploded(chop, True)
+    pins = [o for o in doc.Objects if kind(o) == "Connector" and o.Type == "Dowel"]
+    shoot("demo_pieces.png", pieces + pins)
+    explode.set_exploded(chop, False)
 
     # The cuts: a see-through source and red, half-transparent planes. A CutPlane is a square
     # sized for the whole model; each is clipped here to the box of the pieces it bounds (the
@@ -134,7 +128,7 @@ sys.stdout.flush()
 sys.stderr.flush()
 # FreeCAD's own shutdown would ask whether to save the changed document.
 os._exit(code)
-''' % {"w": WIDTH, "h": HEIGHT, "explode": EXPLODE}
+''' % {"w": WIDTH, "h": HEIGHT}
 
 
 def main(argv):

@@ -83,7 +83,7 @@ class ConnectorSettings:
         return make(radius, 1.0, self.clearance, self.depth_clearance).radius
 
 
-@dataclass
+@dataclass(eq=False)          # compared by identity: it holds arrays and a polygon
 class Component:
     """One connected component of one cross-section, between leaf ``below`` and leaf ``above``."""
     cut: int
@@ -103,7 +103,7 @@ class Component:
                 "scale": self.scale, "type": self.kind, "reason": self.reason}
 
 
-@dataclass
+@dataclass(eq=False)
 class Connector:
     """One connector: its base centre on the cut plane and its axis, from the male (peg) piece
     into the female (socket) piece. For a dowel both pieces hold a hole; ``male`` is the below
@@ -159,6 +159,7 @@ def layout(mesh, plan, settings, printer=None, field=None, margin=0.0):
     sited = time.perf_counter()
     positions = np.vstack([s[0] for s in sites] + [np.empty((0, 3))])
     axes = np.vstack([s[1] for s in sites] + [np.empty((0, 3))])
+    both_sides = np.concatenate([s[2] for s in sites] + [np.empty(0, bool)])
     owner = np.concatenate([np.full(len(s[0]), k) for k, s in enumerate(sites)] + [[]]).astype(int)
     scale = np.array([c.scale or 0.0 for c in components])
     radius = scale * settings.radius
@@ -172,7 +173,7 @@ def layout(mesh, plan, settings, printer=None, field=None, margin=0.0):
     pairs = interfering_pairs(positions, axes, reach, envelope)
     area = np.array([c.area for c in components])
     chosen = anneal.place(positions, owner, radius, area, pairs, seed=settings.seed)
-    connectors = []
+    connectors, dowel_room = [], []
     for i in chosen:
         c = components[owner[i]]
         female_above = axes[i] @ _normal(plan, c.cut) > 0
@@ -180,8 +181,13 @@ def layout(mesh, plan, settings, printer=None, field=None, margin=0.0):
             c.cut, int(owner[i]), positions[i], axes[i],
             male=c.below if female_above else c.above,
             female=c.above if female_above else c.below, scale=float(c.scale), kind=c.kind))
+        dowel_room.append(bool(both_sides[i]))
+    if boxes is not None:
+        connectors = _fit_pegs(plan, connectors, dowel_room, components, boxes, printer,
+                               settings)
+        connectors = _without_interference(connectors, settings)
     for k, c in enumerate(components):
-        if c.scale is not None and not any(j.component == k for j in connectors):
+        if c.scale is not None and not c.reason and not any(j.component == k for j in connectors):
             c.reason = "every site interferes with a connector of another cut"
     return Layout(components, connectors,
                   {"sites": sited - started, "anneal": time.perf_counter() - sited})
@@ -283,7 +289,8 @@ def _polygons(region):
 
 def _sites(plan, component, settings, field, margin=0.0, boxes=None, printer=None):
     """Candidate sites of one component at the largest size that fits it: (positions (s, 3),
-    axes (s, 3)), and component.scale / kind / reason set. Each site's axis points into the
+    axes (s, 3), room for a dowel's holes on both sides (s,)), and component.scale / kind /
+    reason set. Each site's axis points into the
     piece that holds the socket: the one above when both could. With ``boxes`` (see
     _leaf_boxes), a peg must also leave its piece fitting the printer; where none can, the
     component takes dowels."""
@@ -325,14 +332,16 @@ def _sites(plan, component, settings, field, margin=0.0, boxes=None, printer=Non
         else:
             usable = ok[ABOVE] | ok[BELOW]
             direction = np.where(ok[ABOVE], 1.0, -1.0)
+        both = deep[ABOVE] & deep[BELOW]
         if usable.any():
             component.scale, component.kind = float(scale), settings.kind
-            return points[usable], direction[usable, None] * normal
-        if dowel is None and (deep[ABOVE] & deep[BELOW]).any():
-            dowel = (scale, points[deep[ABOVE] & deep[BELOW]])
+            return points[usable], direction[usable, None] * normal, both[usable]
+        if dowel is None and both.any():
+            dowel = (scale, points[both])
     if dowel is not None:   # a pin, a piece of its own, sticks out of neither piece
         component.scale, component.kind = float(dowel[0]), "dowel"
-        return dowel[1], np.tile(normal, (len(dowel[1]), 1))
+        count = len(dowel[1])
+        return dowel[1], np.tile(normal, (count, 1)), np.ones(count, bool)
     smallest = min(settings.min_radius, settings.radius)
     widest = _inscribed_radius(polygon)
     component.reason = (f"too thin for a connector of circumradius {smallest:g} mm with "
@@ -341,7 +350,104 @@ def _sites(plan, component, settings, field, margin=0.0, boxes=None, printer=Non
                         + settings.min_wall + margin else
                         f"no room behind the section for a socket {smallest:g} mm across and "
                         f"{smallest / settings.radius * settings.full_length:g} mm deep")
-    return np.empty((0, 3)), np.empty((0, 3))
+    return np.empty((0, 3)), np.empty((0, 3)), np.empty(0, bool)
+
+
+def _fit_pegs(plan, connectors, dowel_room, components, boxes, printer, settings):
+    """Pegs of several cuts can together push a piece past the printer where each alone did
+    not: turn the components whose pegs reach farthest out into dowels (a pin sticks out of no
+    piece), one at a time, until every piece fits. A connector whose site has no room for a
+    dowel's second hole is dropped. Returns the connectors kept."""
+    connectors = list(connectors)
+    room = {id(j): r for j, r in zip(connectors, dowel_room)}
+    while True:
+        overflow = None
+        for leaf, box in boxes.items():
+            pegs = [j for j in connectors if j.kind == "pentagon" and j.male == leaf]
+            if pegs and _grown_theta(box, pegs, settings, printer) > 1:
+                overflow = (box, pegs)
+                break
+        if overflow is None:
+            return connectors
+        box, pegs = overflow
+        # Prefer a component whose sites can take dowels, then the one reaching farthest out.
+        worst = max({j.component for j in pegs}, key=lambda k: (
+            any(room[id(j)] for j in pegs if j.component == k),
+            _overhang(box, [j for j in pegs if j.component == k], settings)))
+        component = components[worst]
+        component.kind = "dowel"
+        normal = _normal(plan, component.cut)
+        kept = []
+        for j in connectors:
+            if j.component != worst:
+                kept.append(j)
+            elif room[id(j)]:
+                j.kind, j.axis, j.male, j.female = "dowel", normal, component.below, component.above
+                kept.append(j)
+        connectors = kept
+        if not any(j.component == worst for j in connectors):
+            component.reason = ("its pegs would make a piece too big for the printer, and a "
+                                "dowel's holes have no room")
+
+
+def _without_interference(connectors, settings):
+    """The connectors less any that meets an earlier one (a peg turned into a dowel reaches
+    into the other piece too, where the annealing did not look)."""
+    if len(connectors) < 2:
+        return connectors
+    dowel = np.array([j.kind == "dowel" for j in connectors])
+    scale = np.array([j.scale for j in connectors])
+    depth = scale * settings.full_length + settings.depth_clearance
+    reach = np.stack([np.where(dowel, -depth, 0.0), depth], axis=-1)
+    radius = scale * settings.radius
+    hole = np.where(dowel, settings.hole_radius(radius, "dowel"),
+                    settings.hole_radius(radius, "pentagon"))
+    pairs = interfering_pairs(np.array([j.position for j in connectors]),
+                              np.array([j.axis for j in connectors]), reach,
+                              hole + 0.5 * settings.min_wall)
+    left = {}
+    for j in connectors:
+        left[j.component] = left.get(j.component, 0) + 1
+    dropped = set()
+    for a, b in sorted(map(tuple, pairs)):
+        if a in dropped or b in dropped:
+            continue
+        # Drop the one whose component keeps another connector, if either does.
+        drop = a if left[connectors[a].component] > left[connectors[b].component] else b
+        dropped.add(drop)
+        left[connectors[drop].component] -= 1
+    return [j for k, j in enumerate(connectors) if k not in dropped]
+
+
+def _tips(joints, settings):
+    """(k, 12, 3) points around the tip of each peg."""
+    from .candidates import plane_axes as axes_of
+    angles = np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    rings = []
+    for j in joints:
+        u, v = axes_of(j.axis)
+        r, length = j.scale * settings.radius, j.scale * settings.full_length
+        rings.append(j.position + length * j.axis
+                     + r * (np.cos(angles)[:, None] * u + np.sin(angles)[:, None] * v))
+    return np.array(rings)
+
+
+def _grown(box, joints, settings):
+    frame, low, high = box
+    projected = _tips(joints, settings).reshape(-1, 3) @ frame.T
+    return np.minimum(low, projected.min(axis=0)), np.maximum(high, projected.max(axis=0))
+
+
+def _grown_theta(box, joints, settings, printer):
+    from . import obb
+    low, high = _grown(box, joints, settings)
+    return int(obb.theta(high - low, printer)[0])
+
+
+def _overhang(box, joints, settings):
+    """How far (mm, summed over the frame's axes) these pegs reach out of the piece's box."""
+    low, high = _grown(box, joints, settings)
+    return float(np.sum((high - box[2]) + (box[1] - low)))
 
 
 def _spacing(polygon, radius):
