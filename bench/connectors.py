@@ -61,6 +61,12 @@ def main():
             if args.only and not any(s in case["file"] for s in args.only):
                 continue
             row = run_case(case, [], args.timeout, workdir)
+            row["flags"] = ""
+            if row["exit"] == 2 and "--allow-missing-connectors" in row["result"]:
+                # a section too thin for any connector: chop anyway, glued there, as the
+                # message offers, and count those sections
+                row = run_case(case, ["--allow-missing-connectors"], args.timeout, workdir)
+                row["flags"] = "--allow-missing-connectors"
             row["case"] = os.path.basename(case["file"])
             report_path = os.path.join(row["out"], "report.json")
             if os.path.isfile(report_path):
@@ -68,7 +74,9 @@ def main():
                     report = json.load(f)
                 side, bottom, wall = measure(row["out"], report)
                 sizes = sorted({round(c["circumradius_mm"], 2) for c in report["connectors"]})
-                row.update(cuts=len(report["cuts"]), connectors=len(report["connectors"]),
+                row.update(parts=sum(not p.get("pin") for p in report["pieces"]),
+                           pins=sum(bool(p.get("pin")) for p in report["pieces"]),
+                           cuts=len(report["cuts"]), connectors=len(report["connectors"]),
                            sections=len(report["sections"]),
                            unjoined=len(report["sections_without_connector"]),
                            radii=sizes, side_gap=[min(side), max(side)] if side else None,
@@ -84,11 +92,12 @@ def main():
     with open(os.path.join(args.out, "connectors.json"), "w") as f:
         json.dump(rows, f, indent=1)
     with open(os.path.join(args.out, "connectors.md"), "w") as f:
-        f.write("| case | result | parts | cuts | sections | connectors | unjoined | radii mm | "
-                "side gap mm | bottom gap mm | min wall mm | sites s | anneal s | cad s | "
-                "wall s |\n" + "|---" * 15 + "|\n")
+        f.write("| case | flags | result | parts | pins | cuts | sections | connectors | unjoined | "
+                "radii mm | side gap mm | bottom gap mm | min wall mm | sites s | anneal s | "
+                "cad s | wall s |\n" + "|---" * 17 + "|\n")
         for r in rows:
-            f.write(f"| {r['case']} | {r['result']} | {r.get('parts', '–')} | "
+            f.write(f"| {r['case']} | {r['flags']} | {r['result']} | {r.get('parts', '–')} | "
+                    f"{r.get('pins', '–')} | "
                     f"{r.get('cuts', '–')} | {r.get('sections', '–')} | "
                     f"{r.get('connectors', '–')} | {r.get('unjoined', '–')} | "
                     f"{', '.join(f'{v:g}' for v in r.get('radii', [])) or '–'} | "

@@ -67,7 +67,8 @@ def run_case(case, extra, timeout, workdir):
     if os.path.isfile(report_path):
         with open(report_path) as f:
             report = json.load(f)
-        row.update(parts=len(report["pieces"]), objective=report["objective"]["total"],
+        row.update(parts=sum(not p.get("pin") for p in report["pieces"]),
+                   objective=report["objective"]["total"],
                    triangles=report["search"]["triangles"],
                    terms=report["objective"],
                    **{k: report["timings_s"][k] for k in ("search", "cad", "export")})

@@ -136,14 +136,14 @@ def _rejection_advice(problem, rejections):
     counted = ", ".join(f"{count} by {name}" for name, count in
                         sorted(rejections.items(), key=lambda kv: -kv[1]) if count)
     hints = []
+    if rejections.get("connector") or rejections.get("fragility"):
+        hints.append(f"a smaller --min-connector-radius (a socket {problem.connector_radius:.2f} "
+                     f"mm in radius with {problem.min_wall:g} mm walls must fit every "
+                     f"cross-section, and fins thinner than {problem.fragility_tau:g} mm are "
+                     "refused)")
     if rejections.get("connector"):
-        hints.append(f"a smaller --min-connector-radius (a socket {problem.connector_radius:g} mm "
-                     f"in radius with {problem.min_wall:g} mm walls must fit every "
-                     "cross-section), --allow-missing-connectors (glue where none fits) or "
+        hints.append("--allow-missing-connectors (glue where no connector fits) or "
                      "--connector none")
-    if rejections.get("fragility"):
-        hints.append(f"a smaller --min-connector-radius (fins thinner than "
-                     f"{problem.fragility_tau:g} mm = 3 × it are refused)")
     hints.append("a finer --plane-spacing")
     return (f"every candidate cut was rejected ({counted or 'no plane cuts the part'}); try "
             + ", or ".join(hints))
