@@ -151,6 +151,35 @@ try:
                            800, 600, "White")
             doc.undo()
             res["after_undo"] = [o.Name for o in doc.Objects]
+            doc.redo()
+            res["after_redo"] = sorted(o.Name for o in doc.Objects)
+            # Place connectors again, as after moving a cut: one more undo step. (At 0.4 mm
+            # clearance the 5 mm pieces have no room left for a socket and its wall.)
+            chop.Clearance = 0.2
+            doc.recompute()
+            Gui.Selection.clearSelection()
+            Gui.Selection.addSelection(chop)
+            Gui.runCommand("Chopper_PlaceConnectors")
+            res["undo_after_place"] = list(doc.UndoNames)[:1]
+            res["connectors_after_place"] = len(document.connectors_of(chop))
+            # Double-click the Chop: its panel, with its settings; OK replaces it.
+            chop.ViewObject.Proxy.doubleClicked(chop.ViewObject)
+            panel = task_panel.ACTIVE[0]
+            res["reopened_beam"] = panel.beam.value()
+            res["reopened_size"] = [b.value() for b in panel.size]
+            panel.accept()
+            wait(panel)
+            try:                       # the old Chop was deleted (FreeCAD may reuse its name)
+                chop.Name
+                old_gone = False
+            except Exception:
+                old_gone = True
+            res["replaced"] = old_gone and panel.chop is not None
+            res["chops_after_rerun"] = sum(1 for o in doc.Objects
+                                           if type(getattr(o, "Proxy", None)).__name__ == "Chop")
+            while doc.UndoCount:
+                doc.undo()
+            res["after_all_undone"] = [o.Name for o in doc.Objects]
     else:
         res["objects_after"] = [o.Name for o in doc.Objects]
         res["undo"] = list(doc.UndoNames)
@@ -268,3 +297,10 @@ def test_chop_with_dependencies(bare, tmp_path):
     assert result["connectors"] >= 1 and result["female_volume_change"] < 0
     # One undo takes the document back to the source alone.
     assert result["after_undo"] == result["objects_before"]
+    assert result["after_redo"] == sorted(result["objects_after"])
+    assert result["undo_after_place"] == ["Place connectors"]
+    assert result["connectors_after_place"] >= 1
+    # Double-clicking the Chop reopens its settings; OK replaces it by the new result.
+    assert result["reopened_beam"] == 1 and result["reopened_size"] == [6.0, 12.0, 12.0]
+    assert result["replaced"] is True and result["chops_after_rerun"] == 1
+    assert result["after_all_undone"] == result["objects_before"]
