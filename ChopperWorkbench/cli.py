@@ -5,6 +5,7 @@ Exit codes: 0 done; 2 bad input or settings (one line on stderr says what and wh
 
 import argparse
 import json
+import math
 import os
 import sys
 import tempfile
@@ -13,6 +14,9 @@ import traceback
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 VOLUME_TOLERANCE = 1e-4
+# A model that needs more pieces than this (by its volume alone) has the wrong units or printer:
+# the search would run for hours.
+MAX_PIECES = 1000
 
 
 class UsageError(ValueError):
@@ -29,8 +33,9 @@ def printer_size(text):
     if len(values) != 3:
         raise argparse.ArgumentTypeError(f"'{text}' is not a printer size; write it as XxYxZ in "
                                          "mm, e.g. 200x200x200")
-    if min(values) <= 0:
-        raise argparse.ArgumentTypeError(f"'{text}': every printer side must be more than 0 mm")
+    if not all(0 < v < float("inf") for v in values):
+        raise argparse.ArgumentTypeError(f"'{text}': every printer side must be a number more "
+                                         "than 0 mm; write it as XxYxZ in mm, e.g. 200x200x200")
     return values
 
 
@@ -163,13 +168,28 @@ def main(argv=None):
         print(f"chopper: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except Exception:
-        log = _write_log(traceback.format_exc())
-        print(f"chopper: internal error: {sys.exc_info()[1]} (details in {log}); nothing was "
-              "written", file=sys.stderr)
+        error = sys.exc_info()[1]
+        text = " ".join(str(error).split()) or type(error).__name__
+        try:
+            details = f"details in {_write_log(traceback.format_exc())}"
+        except OSError as failure:      # /tmp full or read-only: still one line
+            details = f"no log written: {failure.strerror}"
+        print(f"chopper: internal error: {text} ({details}); nothing was written",
+              file=sys.stderr)
         return EXIT_INTERNAL
 
 
+NUMBERS = ("scale", "plane_spacing", "connector_radius", "min_connector_radius",
+           "connector_length", "clearance", "depth_clearance", "min_wall", "density",
+           "youngs_modulus")
+
+
 def chop_command(args, say):
+    for name in NUMBERS:
+        value = getattr(args, name)
+        if value is not None and not math.isfinite(value):
+            raise UsageError(f"--{name.replace('_', '-')} {value} is not a number; give a "
+                             "finite value")
     if args.beam_width < 1:
         raise UsageError("--beam-width must be at least 1")
     if not args.plane_spacing > 0:
@@ -204,6 +224,7 @@ def chop_command(args, say):
     except ValueError as error:
         raise UsageError(f"{error} (see --connector-radius, --min-connector-radius, "
                          "--connector-length, --clearance, --min-wall)") from None
+    _check_output(args.input, args.out, args.overwrite)
     room = dict(joints.search_room(), connectors_required=not args.allow_missing_connectors)
     settings = SearchSettings(printer=args.printer, beam_width=args.beam_width,
                               plane_spacing=args.plane_spacing, weights=weights, **room,
@@ -216,6 +237,7 @@ def chop_command(args, say):
             for warning in model.warnings:
                 print(f"chopper: warning: {warning}", file=sys.stderr)
             (sx, sy, sz), volume = model.size()
+            _check_printer(args, joints, model.size())
             kind = "mesh" if model.mesh is not None else "solid"
             say(f"{args.input}: {kind} {sx:.1f} x {sy:.1f} x {sz:.1f} mm, {volume:.0f} mm³; "
                 f"printer {_size(args.printer)} mm")
@@ -291,6 +313,41 @@ def chop_command(args, say):
         + f", {len(data['connectors'])} connectors, written to {os.path.abspath(args.out)} in "
         f"{timings['total']:.1f} s")
     return EXIT_OK
+
+
+def _check_output(input_path, out, overwrite):
+    """Refuse an --out that --overwrite would replace together with the input in it."""
+    source, folder = os.path.realpath(input_path), os.path.realpath(out)
+    if overwrite and os.path.commonpath([source, folder]) == folder:
+        raise UsageError(f"the input {input_path} is inside --out {out}, which --overwrite "
+                         "replaces; choose another --out folder")
+
+
+def _check_printer(args, joints, size):
+    """Refuse a printer too small for the model before searching: one that cannot hold a piece
+    with the smallest connector (when the model certainly needs a cut), or on which the model
+    needs more than MAX_PIECES pieces by its volume alone."""
+    extents, volume = size
+    printer = sorted(args.printer)
+    capacity = printer[0] * printer[1] * printer[2]
+    model = f"{args.input} ({' x '.join(f'{e:.4g}' for e in extents)} mm)"
+    if args.connector != "none" and volume > capacity:
+        smallest = min(joints.min_radius, joints.radius)
+        across = 2 * (joints.hole_radius(smallest) + joints.min_wall)
+        deep = smallest / joints.radius * joints.full_length + joints.depth_clearance \
+            + joints.min_wall
+        need = sorted((across, across, deep))
+        if any(p < n for p, n in zip(printer, need)):
+            raise UsageError(
+                f"a {_size(args.printer)} mm printer is smaller than one connector: the "
+                f"smallest ({args.connector}, {smallest:g} mm in radius, in its socket with "
+                f"{joints.min_wall:g} mm walls) needs {' x '.join(f'{n:.3g}' for n in need)} mm "
+                "of a piece; use a bigger --printer, or --connector none")
+    pieces = math.ceil(volume / capacity)
+    if pieces > MAX_PIECES:
+        raise UsageError(f"{model} needs at least {pieces} pieces on a "
+                         f"{_size(args.printer)} mm printer, more than the {MAX_PIECES} a search "
+                         "can handle; check the --printer size, and the model's units (--scale)")
 
 
 def _check_pieces(chop):

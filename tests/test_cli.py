@@ -100,6 +100,17 @@ def test_corpus_case_chops_into_fitting_valid_pieces(name, tmp_path, App):
         App.closeDocument(doc.Name)
 
 
+def test_glue_only_pieces_hold_exactly_the_input(tmp_path, App):
+    case = corpus_case("Bunny-LowPoly.stl")
+    out = tmp_path / "glued"
+    code, _, stderr = chopper(case["path"], "--scale", case["scale"], "--printer", "200x200x200",
+                              "--out", out, "--connector", "none", "--quiet")
+    assert code == 0, stderr
+    report = read_back(out, App, (200.0, 200.0, 200.0))   # volumes add up to the input's
+    assert report["connectors"] == [] and report["sections_without_connector"] == []
+    assert len(report["pieces"]) >= 2
+
+
 def test_thin_model_without_room_for_connectors_is_refused_with_the_way_out(tmp_path):
     case = corpus_case("moon_wrench.stl")
     out = tmp_path / "o"

@@ -156,6 +156,11 @@ def test_annealing_beats_greedy_on_real_sections():
     assert annealed < 1e9          # every component has a connector (no C/ε term)
 
 
+def test_glue_only_misses_no_connector():
+    glued = connectors.layout(box((300, 100, 60)), two_cut_plan(), ConnectorSettings(kind="none"))
+    assert len(glued.components) == 3 and not glued.connectors and glued.missing() == []
+
+
 def test_settings_are_checked():
     with pytest.raises(ValueError, match="connector type"):
         ConnectorSettings(kind="screw").validate()

@@ -5,11 +5,14 @@ Files go to a hidden staging folder beside the destination and are moved into pl
 every one is complete, so a failure never leaves a half-written output folder."""
 
 import contextlib
+import errno
 import json
 import os
 import re
+import resource
 import shutil
 import tempfile
+import zipfile
 
 import numpy as np
 
@@ -24,38 +27,193 @@ REPORT_SCHEMA = "chopper-report/1"
 STL_DEFLECTION_MM = 0.05
 
 
+# Below this much free space a failed write is put down to a full disk.
+LOW_SPACE_BYTES = 1 << 20
+
+
+class OutputError(shapes.ShapeError):
+    """The output folder cannot be written (full disk, file size limit, no permission); the
+    message says which folder and what to do."""
+
+
 @contextlib.contextmanager
 def staged_folder(destination, overwrite=False):
     """Yield a fresh folder to write into; on success it replaces ``destination``.
-    Refuses a destination that holds files unless ``overwrite``."""
+    Refuses a destination that holds files unless ``overwrite``. On any failure nothing is left:
+    not the staging folder, nor the parent folders made for it. A write that fails for want of
+    space or past the file size limit (or a file left incomplete by a writer that does not say
+    so, as FreeCAD's document writer) raises OutputError saying so."""
     destination = os.path.abspath(destination)
     if os.path.exists(destination) and not os.path.isdir(destination):
-        raise shapes.ShapeError(f"--out {destination} is a file, not a folder")
+        raise OutputError(f"--out {destination} is a file, not a folder; give the path of a "
+                          "new or empty folder")
     if os.path.isdir(destination) and os.listdir(destination) and not overwrite:
-        raise shapes.ShapeError(f"--out {destination} already holds files; choose an empty or new "
-                                "folder, or pass --overwrite to replace it")
+        raise OutputError(f"--out {destination} already holds files; choose an empty or new "
+                          "folder, or pass --overwrite to replace it")
     parent = os.path.dirname(destination)
+    created = _missing_folders(parent)
+    blocker = os.path.dirname(created[-1]) if created else parent
+    if os.path.exists(blocker) and not os.path.isdir(blocker):
+        raise OutputError(f"cannot make --out {destination}: {blocker} is a file, not a folder; "
+                          "choose another --out folder")
     try:
         os.makedirs(parent, exist_ok=True)
+    except OSError as error:
+        _remove_folders(created)
+        raise OutputError(_write_problem(error, parent, destination, guess=False) or
+                          f"cannot make the folder {parent} ({error.strerror}); choose a "
+                          "writable --out folder") from None
+    try:
         staging = tempfile.mkdtemp(prefix=f".{os.path.basename(destination)}.", dir=parent)
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(staging, 0o777 & ~umask)  # mkdtemp makes it private; the result should not be
     except OSError as error:
-        raise shapes.ShapeError(f"cannot write into {parent} ({error.strerror}); choose a "
-                                "writable --out folder") from None
+        _remove_folders(created)
+        problem = _write_problem(error, parent, destination, guess=False)
+        raise OutputError(problem or f"cannot write into {parent} ({error.strerror}); choose "
+                          "a writable --out folder") from None
     try:
-        yield staging
-        if os.path.isdir(destination):
-            old = staging + ".old"
-            os.rename(destination, old)
-            os.rename(staging, destination)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.rename(staging, destination)
+        try:
+            yield staging
+            _check_complete(staging, destination)
+        except Exception as error:
+            problem = _write_problem(error, staging, destination)
+            if problem is None:
+                raise
+            raise OutputError(problem) from None
+        try:
+            _move_into_place(staging, destination)
+        except OSError as error:
+            raise OutputError(_write_problem(error, staging, destination) or
+                              f"cannot move the pieces into {destination} ({error.strerror}); "
+                              "check that you may write there, or choose another --out "
+                              "folder") from None
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
+        _remove_folders(created)
         raise
+
+
+def _missing_folders(folder):
+    """The folders makedirs(folder) would create, deepest first."""
+    missing = []
+    while folder and not os.path.exists(folder):
+        missing.append(folder)
+        folder = os.path.dirname(folder) if os.path.dirname(folder) != folder else ""
+    return missing
+
+
+def _remove_folders(folders):
+    for folder in folders:          # deepest first; only while empty
+        try:
+            os.rmdir(folder)
+        except OSError:
+            break
+
+
+def _move_into_place(staging, destination):
+    if not os.path.isdir(destination):
+        os.rename(staging, destination)
+        return
+    old = staging + ".old"
+    os.rename(destination, old)
+    try:
+        os.rename(staging, destination)
+    except OSError:
+        os.rename(old, destination)      # put the user's folder back as it was
+        raise
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def _write_problem(error, folder, destination, guess=True):
+    """A one-line reason and remedy when ``error`` is the disk filling up or the file size
+    limit, else None. ``folder``: where the files were being written. ``guess``: also diagnose
+    errors without an errno (FreeCAD's and OCC's writers, an incomplete file) from the free space
+    and the files' sizes."""
+    code = error.errno if isinstance(error, OSError) else None
+    named = getattr(error, "filename", None)
+    if isinstance(named, (str, bytes)) and named and not os.path.abspath(os.fsdecode(named)).startswith(folder):
+        destination = os.fsdecode(named)      # the disk that filled up is another one
+    if code not in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG) and not (
+            guess and (isinstance(error, IncompleteFile) or folder in str(error))):
+        return None     # not a failure to write there (a FreeCAD or OCC writer names its file)
+    try:
+        stat = os.statvfs(folder)
+        free = stat.f_bavail * stat.f_frsize
+    except OSError:
+        free = None
+    limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+    limited = limit != resource.RLIM_INFINITY
+    largest = max((os.path.getsize(os.path.join(folder, n)) for n in _files(folder)),
+                  default=0) if guess else 0
+    if code == errno.EDQUOT:
+        return (f"disk quota exceeded while writing the pieces into {destination}; free some "
+                "of your space there, or choose another --out folder")
+    if code == errno.ENOSPC or code is None and free is not None and free < LOW_SPACE_BYTES:
+        return (f"no space left on the device of {destination} while writing the pieces "
+                f"({_bytes(free or 0)} free); free some space there, or choose another --out "
+                "folder on a disk with room")
+    if code == errno.EFBIG or code is None and limited and largest >= limit:
+        if limited:
+            return (f"file too large while writing the pieces into {destination}: this "
+                    f"session's file size limit (ulimit -f) is {_bytes(limit)}; raise it "
+                    "(ulimit -f unlimited) and run again")
+        return (f"file too large for the file system of {destination}; choose an --out folder "
+                "on another file system")
+    return None
+
+
+class IncompleteFile(RuntimeError):
+    pass
+
+
+def _files(folder):
+    try:
+        return [n for n in os.listdir(folder) if os.path.isfile(os.path.join(folder, n))]
+    except OSError:
+        return []
+
+
+def _check_complete(folder, destination):
+    """Every file written is whole: the document and 3MF zips read back, a STEP ends with its
+    END-ISO-10303-21; trailer, a binary STL is as long as its triangle count says. FreeCAD's
+    document writer and OCC's STEP writer can stop at a full disk without an error."""
+    for name in _files(folder):
+        path = os.path.join(folder, name)
+        if not _complete(path):
+            raise IncompleteFile(f"{name} was left incomplete while writing into {destination}")
+
+
+def _complete(path):
+    kind = os.path.splitext(path)[1].lower()
+    size = os.path.getsize(path)
+    try:
+        with open(path, "rb") as f:
+            if kind in (".fcstd", ".3mf"):
+                with zipfile.ZipFile(f) as z:
+                    return z.testzip() is None
+            if kind in (".step", ".stp"):
+                f.seek(max(0, size - 1024))
+                return b"END-ISO-10303-21" in f.read().upper()
+            if kind == ".stl":
+                head = f.read(84)
+                if len(head) == 84 and size == 84 + 50 * int.from_bytes(head[80:], "little"):
+                    return True
+                f.seek(max(0, size - 1024))
+                return head.lstrip().startswith(b"solid") and b"endsolid" in f.read()
+            if kind == ".json":
+                json.load(f)
+    except (OSError, EOFError, ValueError, zipfile.BadZipFile):
+        return False
+    return True
+
+
+def _bytes(count):
+    for unit in ("bytes", "kB", "MB", "GB"):
+        if count < 1000 or unit == "GB":
+            return f"{count:.0f} {unit}" if unit == "bytes" else f"{count:.1f} {unit}"
+        count /= 1000
 
 
 def file_stem(label):

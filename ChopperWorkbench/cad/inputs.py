@@ -15,6 +15,12 @@ CAD_SUFFIXES = (".step", ".stp", ".brep", ".brp")
 DOCUMENT_SUFFIXES = (".fcstd",)
 MESH_SUFFIXES = (".stl", ".obj", ".ply", ".3mf")
 SUFFIXES = CAD_SUFFIXES + DOCUMENT_SUFFIXES + MESH_SUFFIXES
+STEP_SUFFIXES = (".step", ".stp")
+# Beyond this distance from the origin (mm) the pieces' STL (32-bit floats, 7 digits) would be
+# off by more than 0.01 mm, and OCC's 1e-7 mm confusion is lost in the coordinates' last digit.
+FAR_MM = 1e5
+# A model smaller than this (mm) along every axis is most likely in metres.
+TINY_MM = 1.0
 
 
 @dataclass
@@ -36,46 +42,118 @@ class Model:
 def load(path, scale=1.0, object_label=None):
     """The model in ``path`` as a validated solid, multiplied by ``scale``.
     Raises shapes.ShapeError with a one-line reason for anything that cannot be chopped."""
+    path = os.fspath(path)
+    if os.path.isdir(path):
+        raise shapes.ShapeError(f"{path} is a folder, not a model file; give the model file "
+                                "itself (" + ", ".join(SUFFIXES) + ")")
+    if not os.path.exists(path):
+        raise shapes.ShapeError(f"input file not found: {path}; check the path and the name")
     if not os.path.isfile(path):
-        raise shapes.ShapeError(f"input file not found: {path}")
+        raise shapes.ShapeError(f"{path} is not a regular file (a device, pipe or socket); give "
+                                "a model file")
     suffix = os.path.splitext(path)[1].lower()
     if suffix not in SUFFIXES:
         raise shapes.ShapeError(f"unknown input type '{suffix or path}'; use one of "
                                 + ", ".join(SUFFIXES))
-    if not scale > 0:
+    if not (scale > 0 and np.isfinite(scale)):
         raise shapes.ShapeError("--scale must be a positive number")
+    try:
+        with open(path, "rb"):
+            pass
+    except OSError as error:
+        raise shapes.ShapeError(f"cannot read {path} ({error.strerror}); check that the file "
+                                "is readable by you") from None
     if os.path.getsize(path) == 0:
-        raise shapes.ShapeError(f"{path} is empty")
+        raise shapes.ShapeError(f"{path} is empty (0 bytes); re-export the model, or check that "
+                                "the copy or download finished")
     label = os.path.splitext(os.path.basename(path))[0]
     warnings = []
     if suffix in MESH_SUFFIXES:
-        return Model(label, warnings, mesh=_read_mesh(path, scale, warnings))
+        mesh = _read_mesh(path, scale, warnings)
+        _check_size(path, mesh.bounds, scale, warnings)
+        return Model(label, warnings, mesh=mesh)
     shape = _read_document(path, object_label, warnings) if suffix in DOCUMENT_SUFFIXES \
         else _read_cad(path)
     shape = _pick_solid(shape, path, warnings)
     if scale != 1.0:
         shape = shape.copy()
         shape.scale(scale)
-    return Model(label, warnings, shape=shapes.validated_solid(shape, path))
+    shape = shapes.validated_solid(shape, path)
+    box = shape.BoundBox
+    _check_size(path, np.array([[box.XMin, box.YMin, box.ZMin], [box.XMax, box.YMax, box.ZMax]]),
+                scale, warnings)
+    return Model(label, warnings, shape=shape)
+
+
+def _check_size(path, bounds, scale, warnings):
+    """Refuse a model so far from the origin (or so big) that its pieces' files would lose its
+    shape to rounding; warn about one so small that it is surely in metres."""
+    bounds = np.asarray(bounds, float)
+    far = float(np.abs(bounds).max())
+    extent = bounds[1] - bounds[0]
+    if far > FAR_MM:
+        error = float(np.spacing(np.float32(far)))
+        if extent.max() > FAR_MM / 2:
+            raise shapes.ShapeError(
+                f"{path} is {extent.max():.3g} mm across (after --scale {scale:g}), far more "
+                "than anything printable; check its units and --scale (e.g. 0.001 for a model "
+                "in micrometres)")
+        raise shapes.ShapeError(
+            f"{path} lies {far:.3g} mm from the origin, where the pieces' STL files (7 digits) "
+            f"would be off by up to {error:.3g} mm; move it near the origin first (e.g. "
+            "Edit > Placement in FreeCAD, or Center in a slicer) and export it again")
+    if extent.max() < TINY_MM:
+        size = " x ".join(f"{e:.3g}" for e in extent)
+        warnings.append(f"{path} is only {size} mm (after --scale {scale:g}); if its units are "
+                        f"metres, use --scale {scale * 1000:g}")
 
 
 def _read_cad(path):
+    if path.lower().endswith(STEP_SUFFIXES):
+        _check_step_text(path)
     shape = Part.Shape()
     try:
         shape.read(path)
     except Exception as error:  # OCC says little more than "failed": name the file and the cause
-        raise shapes.ShapeError(f"could not read {path} ({error or 'unreadable or corrupt'}); "
-                                "check it opens in FreeCAD") from None
+        raise shapes.ShapeError(f"could not read {path} ({_reason(error)}); it is corrupt or "
+                                "not a model: re-export it, or check it opens in FreeCAD") from None
     if shape.isNull():
-        raise shapes.ShapeError(f"{path} holds no geometry")
+        raise shapes.ShapeError(f"{path} holds no geometry; re-export the model with its solids")
     return shape
+
+
+def _check_step_text(path):
+    """A STEP file starts with ISO-10303-21; and ends with END-ISO-10303-21; : without the end it
+    was cut short (an interrupted export, copy or download), and OCC would read whatever part of
+    it came first without a word."""
+    with open(path, "rb") as f:
+        head = f.read(64)
+        f.seek(max(0, os.path.getsize(path) - 1024))
+        tail = f.read()
+    if not head.lstrip(b"\xef\xbb\xbf \t\r\n").upper().startswith(b"ISO-10303-21"):
+        raise shapes.ShapeError(f"could not read {path}: it is not a STEP file (it does not "
+                                "begin with ISO-10303-21;); re-export the model as STEP")
+    if b"END-ISO-10303-21" not in tail.upper():
+        raise shapes.ShapeError(f"could not read {path}: it is cut short (it does not end with "
+                                "END-ISO-10303-21;), as after an interrupted export or download; "
+                                "export or download it again")
+
+
+def _reason(error):
+    """The text of a FreeCAD/OCC exception: its args may be a dict with the message in it."""
+    arg = error.args[0] if error.args else None
+    if isinstance(arg, dict):
+        arg = arg.get("sErrMsg") or arg.get("swhat")
+    return str(arg or error or type(error).__name__).strip() or "unreadable"
 
 
 def _read_document(path, object_label, warnings):
     try:
         doc = App.openDocument(path, True)   # hidden: never shown, never saved
     except Exception as error:
-        raise shapes.ShapeError(f"could not open {path} as a FreeCAD document ({error})") from None
+        raise shapes.ShapeError(f"could not open {path} as a FreeCAD document "
+                                f"({_reason(error)}); check it opens in FreeCAD, or export the "
+                                "solid as STEP") from None
     try:
         candidates = [o for o in doc.Objects if hasattr(o, "Shape") and o.Shape.Solids]
         if object_label is not None:
@@ -86,7 +164,9 @@ def _read_document(path, object_label, warnings):
                                         f"(solids: {names})")
             return chosen[0].Shape.copy()
         if not candidates:
-            raise shapes.ShapeError(f"{path} holds no solid object")
+            raise shapes.ShapeError(f"{path} holds no solid object (only sketches, faces or "
+                                    "shells); make the model a closed solid in FreeCAD (e.g. "
+                                    "Part > Convert to solid) and save it again")
         largest = max(candidates, key=lambda o: o.Shape.Volume)
         if len(candidates) > 1:
             warnings.append(f"{len(candidates)} solid objects in {path}; chopping the largest, "
@@ -114,18 +194,33 @@ def _read_mesh(path, scale, warnings):
     filled, normals fixed, duplicates dropped), with a warning saying what was changed."""
     import trimesh
     from ..core import meshcut
+    is_3mf = path.lower().endswith(".3mf")
     try:
-        if path.lower().endswith(".3mf"):
+        if is_3mf:
             loaded = trimesh.util.concatenate(list(meshcut.read_3mf(path).values()))
-        else:
-            loaded = trimesh.load(path, force="mesh")
+        else:   # not processed: that would silently drop the faces at NaN or infinite vertices
+            loaded = trimesh.load(path, force="mesh", process=False)
     except Exception as error:
-        raise shapes.ShapeError(f"could not read {path} as a mesh ({error})") from None
+        raise shapes.ShapeError(f"could not read {path} as a mesh ({_reason(error)}); it is "
+                                "corrupt or not a mesh: re-export it") from None
     if not hasattr(loaded, "faces") or len(loaded.faces) == 0:
-        raise shapes.ShapeError(f"{path} holds no triangles")
-    vertices = np.asarray(loaded.vertices, float) * scale
-    if not np.isfinite(vertices).all():
-        raise shapes.ShapeError(f"{path} has NaN or infinite coordinates; re-export it")
+        raise shapes.ShapeError(f"{path} holds no triangles; re-export it as a triangle mesh "
+                                "(a point cloud or an empty export cannot be chopped)")
+    raw = np.asarray(loaded.vertices, float)
+    with np.errstate(over="ignore", invalid="ignore"):
+        bad = ~np.isfinite(raw * scale).all(axis=1)
+    if bad.any():
+        raise shapes.ShapeError(f"{path} has NaN or infinite coordinates ({int(bad.sum())} of "
+                                f"{len(raw)} vertices); re-export it, or repair it in "
+                                "MeshLab or FreeCAD's Mesh workbench")
+    faces = np.asarray(loaded.faces)
+    if faces.min() < 0 or faces.max() >= len(raw):
+        raise shapes.ShapeError(f"{path} has triangles whose corners are not among its "
+                                f"{len(raw)} vertices; the file is corrupt: re-export it")
+    if not is_3mf:   # now merge the corners an STL repeats, as a processed load does
+        loaded.process(validate=False)
+        raw = np.asarray(loaded.vertices, float)
+    vertices = raw * scale
     try:
         repaired, changes = meshcut.repair(trimesh.Trimesh(vertices, loaded.faces, process=False))
         mesh = prepare_mesh(repaired.vertices, repaired.faces)

@@ -129,9 +129,12 @@ class Layout:
     components: list
     connectors: list
     seconds: dict               # {"sites": s, "anneal": s}
+    wanted: bool = True         # False: glue only (kind "none"), so none is missing
 
     def missing(self):
         """Components with no connector, and why: [(Component, reason)]."""
+        if not self.wanted:
+            return []
         joined = {c.component for c in self.connectors}
         return [(c, c.reason or "the placement left it without a connector")
                 for k, c in enumerate(self.components) if k not in joined]
@@ -146,7 +149,7 @@ def layout(mesh, plan, settings, printer=None, field=None, margin=0.0):
     started = time.perf_counter()
     components = cross_sections(mesh, plan)
     if settings.kind == "none" or not components:
-        return Layout(components, [], {"sites": 0.0, "anneal": 0.0})
+        return Layout(components, [], {"sites": 0.0, "anneal": 0.0}, settings.kind != "none")
     if field is None:
         from .fields import DistanceField
         extent = np.ptp(mesh.bounds, axis=0)

@@ -318,7 +318,8 @@ class _Evaluator:
         import multiprocessing
         chunks = [c for c in np.array_split(np.arange(count), self.workers * 4) if len(c)]
         done = []
-        with multiprocessing.get_context("fork").Pool(self.workers) as pool:
+        with multiprocessing.get_context("fork").Pool(self.workers,
+                                                      initializer=_ignore_interrupt) as pool:
             for chunk in pool.imap(_score_chunk, chunks):
                 if self.should_stop and self.should_stop():
                     pool.terminate()
@@ -328,6 +329,13 @@ class _Evaluator:
 
 
 _STEP = None   # (problem, jobs, tasks) of the step being scored, for forked workers
+
+
+def _ignore_interrupt():
+    """In a worker: Ctrl-C reaches the whole process group; the parent handles it (and ends the
+    pool), so a worker must not die of it with a traceback of its own."""
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _score_task(index):

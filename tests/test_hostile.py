@@ -1,0 +1,502 @@
+"""Hostile and broken input to `chopper chop` (issue 6): a real process each time.
+
+Every refusal must be exactly one line on stderr, "chopper: <what is wrong>; <what to do>", no
+traceback, exit 2 (bad input, or an output folder or disk that cannot take the pieces), no
+output folder and no hidden staging folder (".<name>.*", see export.staged_folder) left behind,
+and the input file byte for byte as it was. Models are tiny and the search fast (beam 1, 20 mm
+spacing, one worker)."""
+
+import json
+import os
+import resource
+import signal
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, corpus_case
+from test_cli import chopper, read_back
+
+FAST = ("--beam-width", "1", "--plane-spacing", "20", "--workers", "1")
+PRINTER = ("--printer", "200x200x200")
+
+
+# ---------------------------------------------------------------------------------------------
+# Helpers
+
+def left_behind(out):
+    """What a run left at --out: the folder itself, and any staging folder beside it."""
+    out = os.fspath(out)
+    parent, name = os.path.split(out)
+    found = [out] if os.path.lexists(out) else []
+    if os.path.isdir(parent):
+        found += [os.path.join(parent, n) for n in os.listdir(parent) if n.startswith(f".{name}.")]
+    return found
+
+
+def run(path, out, *args):
+    """Run `chopper chop path --out out ...`, checking the input's bytes did not change."""
+    before = open(path, "rb").read() if os.path.isfile(path) else None
+    code, stdout, stderr = chopper(path, "--out", out, *args)
+    if before is not None:
+        assert open(path, "rb").read() == before, "the input file was modified"
+    return code, stdout, stderr
+
+
+def assert_refused(result, out, *words):
+    """Exit 2 (bad input or settings, or an output folder that cannot take the pieces) with one
+    clear line on stderr naming the problem and what to do; nothing written."""
+    got, _, stderr = result
+    assert got == 2, stderr
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1, stderr
+    line = lines[0]
+    assert line.startswith("chopper: ") and "Traceback" not in stderr
+    assert "; " in line, f"no advice in: {line}"       # "<what is wrong>; <what to do>"
+    for word in words:
+        assert word in line, f"{word!r} not in: {line}"
+    assert not left_behind(out), left_behind(out)
+    return line
+
+
+def assert_chopped(result, out, App, pieces=None):
+    """Exit 0, no staging folder left, and the pieces read back valid, fitting and holding the
+    input's volume (test_cli.read_back); returns (report, stderr)."""
+    code, _, stderr = result
+    assert code == 0, stderr
+    assert "Traceback" not in stderr
+    assert not left_behind(out)[1:], "a staging folder was left beside the output"
+    report = read_back(out, App, (200.0, 200.0, 200.0))
+    if pieces is not None:
+        assert len(report["pieces"]) == pieces
+    return report, stderr
+
+
+def warnings_of(stderr):
+    return [line for line in stderr.splitlines() if line.startswith("chopper: warning: ")]
+
+
+def box_stl(path, extents=(300, 40, 40), offset=(0, 0, 0), extra=None):
+    import trimesh
+    mesh = trimesh.creation.box(extents)
+    mesh.apply_translation(np.asarray(offset, float) + np.asarray(extents) / 2)
+    if extra is not None:
+        mesh = extra(mesh)
+    mesh.export(str(path))
+    return path
+
+
+def ascii_stl(path, triangles):
+    lines = ["solid t"]
+    for triangle in triangles:
+        lines += ["facet normal 0 0 0", "outer loop",
+                  *(f"vertex {' '.join(str(v) for v in p)}" for p in triangle),
+                  "endloop", "endfacet"]
+    path.write_text("\n".join(lines + ["endsolid t", ""]))
+    return path
+
+
+# ---------------------------------------------------------------------------------------------
+# Files that are not models
+
+def test_nonexistent_input(tmp_path):
+    out = tmp_path / "out"
+    line = assert_refused(run(tmp_path / "nope.step", out, *PRINTER), out, "not found")
+    assert "nope.step" in line
+
+
+def test_directory_as_input(tmp_path):
+    folder = tmp_path / "model.step"
+    folder.mkdir()
+    out = tmp_path / "out"
+    assert_refused(run(folder, out, *PRINTER), out, "is a folder")
+
+
+def test_pipe_as_input(tmp_path):
+    pipe = tmp_path / "model.stl"
+    os.mkfifo(pipe)                 # reading it would block: it must not be opened
+    out = tmp_path / "out"
+    assert_refused(run(pipe, out, *PRINTER), out, "not a regular file")
+
+
+@pytest.mark.parametrize("option, value, message", [
+    ("--printer", "nanx200x200", "more than 0 mm"),
+    ("--printer", "200xinfx200", "more than 0 mm"),
+    ("--scale", "nan", "--scale nan is not a number"),
+    ("--clearance", "nan", "--clearance nan is not a number"),
+    ("--density", "inf", "--density inf is not a number"),
+])
+def test_settings_that_are_not_numbers(option, value, message, small_box, tmp_path):
+    out = tmp_path / "out"
+    printer = () if option == "--printer" else PRINTER
+    assert_refused(run(small_box, out, *printer, option, value), out, message)
+
+
+def test_unknown_extension(tmp_path):
+    path = tmp_path / "model.xyz"
+    path.write_text("1 2 3\n")
+    out = tmp_path / "out"
+    assert_refused(run(path, out, *PRINTER), out, "unknown input type '.xyz'", ".step", ".stl")
+
+
+@pytest.mark.parametrize("name", ["empty.step", "empty.stl"])
+def test_empty_file(name, tmp_path):
+    path = tmp_path / name
+    path.write_bytes(b"")
+    out = tmp_path / "out"
+    assert_refused(run(path, out, *PRINTER), out, "is empty", "re-export")
+
+
+def test_truncated_step(tmp_path):
+    data = open(corpus_case("trimesh_featuretype.step")["path"], "rb").read()
+    path = tmp_path / "half.step"
+    path.write_bytes(data[:len(data) // 2])
+    out = tmp_path / "out"
+    assert_refused(run(path, out, *PRINTER), out, "half.step", "cut short",
+                   "export or download it again")
+
+
+def test_corrupt_step(tmp_path):
+    path = tmp_path / "noise.step"
+    path.write_bytes(np.random.default_rng(6).bytes(4000))
+    out = tmp_path / "out"
+    assert_refused(run(path, out, *PRINTER), out, "could not read", "noise.step")
+
+
+# ---------------------------------------------------------------------------------------------
+# CAD files that are not (one) solid
+
+def test_step_with_only_a_face(tmp_path, App):
+    import Part
+    path = tmp_path / "face.step"
+    Part.makePlane(100, 100).exportStep(str(path))
+    out = tmp_path / "out"
+    assert_refused(run(path, out, *PRINTER), out, "no solid", "closed solid")
+
+
+def test_step_open_shell(tmp_path, App):
+    import Part
+    box = Part.makeBox(300, 40, 40)
+    shell = Part.Shell(box.Faces[:-1])          # a box with its top face removed
+    assert not shell.isClosed()
+    path = tmp_path / "open_shell.step"
+    shell.exportStep(str(path))
+    out = tmp_path / "out"
+    assert_refused(run(path, out, *PRINTER), out, "no solid", "closed solid")
+
+
+def test_fcstd_with_no_solid(tmp_path, App):
+    import Part
+    doc = App.newDocument("NoSolid")
+    doc.addObject("Part::Feature", "Sheet").Shape = Part.makePlane(100, 100)
+    path = tmp_path / "sheet.FCStd"
+    doc.saveAs(str(path))
+    App.closeDocument(doc.Name)
+    out = tmp_path / "out"
+    assert_refused(run(path, out, *PRINTER), out, "no solid")
+
+
+def test_compound_of_two_solids_is_chopped_as_one_model_with_a_warning(tmp_path, App):
+    import Part
+    second = Part.makeBox(100, 40, 40)
+    second.translate(App.Vector(0, 100, 0))
+    path = tmp_path / "two.step"
+    Part.makeCompound([Part.makeBox(300, 40, 40), second]).exportStep(str(path))
+    out = tmp_path / "out"
+    report, stderr = assert_chopped(run(path, out, *PRINTER, *FAST, "--quiet"), out, App)
+    assert any("2 separate solids" in w for w in warnings_of(stderr)), stderr
+    assert report["input"]["volume_mm3"] == pytest.approx(400 * 40 * 40, rel=1e-6)
+    assert len(report["pieces"]) >= 2
+
+
+# ---------------------------------------------------------------------------------------------
+# Broken meshes
+
+def test_self_intersecting_mesh_is_united_with_a_warning(tmp_path, App):
+    import trimesh
+    long = trimesh.creation.box((300, 40, 40))
+    tall = trimesh.creation.box((40, 40, 100))      # through the middle of the long one
+    path = tmp_path / "overlap.stl"
+    trimesh.util.concatenate([long, tall]).export(str(path))
+    out = tmp_path / "out"
+    report, stderr = assert_chopped(run(path, out, *PRINTER, *FAST, "--quiet"), out, App)
+    union = 300 * 40 * 40 + 40 * 40 * 60
+    (warning,) = warnings_of(stderr)
+    assert "united 2 overlapping bodies into 1" in warning
+    assert report["input"]["volume_mm3"] == pytest.approx(union, rel=1e-9)
+
+
+@pytest.mark.parametrize("shape", ["three triangles", "box with a fin"])
+def test_non_manifold_edge_is_refused(shape, tmp_path):
+    a, b = (0, 0, 0), (0, 0, 50)
+    fins = [(a, b, (30, 0, 0)), (a, b, (0, 30, 0)), (a, b, (-20, -20, 0))]
+    if shape == "box with a fin":
+        import trimesh
+        box = trimesh.creation.box((40, 40, 50))
+        box.apply_translation((20, 20, 25))          # its edge x = y = 0 is a-b
+        fins = list(box.triangles) + [fins[2]]
+    path = ascii_stl(tmp_path / "fins.stl", fins)
+    out = tmp_path / "out"
+    assert_refused(run(path, out, *PRINTER), out, "non-manifold edge", "repair it")
+
+
+def test_degenerate_triangles_are_accepted(tmp_path, App):
+    import trimesh
+    box = trimesh.creation.box((300, 40, 40))
+    vertices, faces = box.vertices.copy(), box.faces.copy()
+    # Split one edge a-b at its midpoint m on one side only and close the seam with the sliver
+    # (a, b, m): zero area but still closed (a T-junction, as exporters make). Add a triangle
+    # with two equal corners too (it merges to a face with a repeated vertex).
+    f = 0
+    a, b, c = faces[f]
+    m = len(vertices)
+    vertices = np.vstack([vertices, (vertices[a] + vertices[b]) / 2])
+    faces = np.vstack([np.delete(faces, f, axis=0), [(a, m, c), (m, b, c), (a, b, m)]])
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    assert mesh.is_watertight and np.isclose(mesh.area_faces, 0).sum() == 1
+    triangles = list(mesh.triangles) + [np.array([vertices[a], vertices[a], vertices[c]])]
+    path = ascii_stl(tmp_path / "slivers.stl", triangles)
+    out = tmp_path / "out"
+    report, stderr = assert_chopped(run(path, out, *PRINTER, *FAST, "--quiet"), out, App)
+    assert any("degenerate face" in w for w in warnings_of(stderr)), stderr
+    assert report["input"]["volume_mm3"] == pytest.approx(300 * 40 * 40, rel=1e-9)
+    assert len(report["pieces"]) == 2
+
+
+@pytest.mark.parametrize("name, text", [
+    ("nan.stl", "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex nan 0 0\n"
+                "vertex 0 1 0\nendloop\nendfacet\nendsolid t\n"),
+    ("nan.obj", "v 0 0 0\nv 10 0 0\nv 0 10 0\nv 0 0 nan\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 3 1 4\n"),
+    ("inf.obj", "v 0 0 0\nv 10 0 0\nv 0 10 0\nv 0 0 inf\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 3 1 4\n"),
+])
+def test_nan_or_infinite_coordinates(name, text, tmp_path):
+    path = tmp_path / name
+    path.write_text(text)
+    out = tmp_path / "out"
+    assert_refused(run(path, out, *PRINTER), out, "NaN or infinite", "re-export")
+
+
+def test_nan_in_binary_stl(tmp_path):
+    def poison(mesh):
+        vertices = mesh.vertices.copy()
+        vertices[0] = np.nan
+        return type(mesh)(vertices, mesh.faces, process=False)
+    path = box_stl(tmp_path / "nan_binary.stl", extra=poison)
+    out = tmp_path / "out"
+    assert_refused(run(path, out, *PRINTER), out, "NaN or infinite")
+
+
+# ---------------------------------------------------------------------------------------------
+# Sizes and places that cannot be printed as given
+
+@pytest.mark.parametrize("kind", ["stl", "step"])
+def test_model_far_from_the_origin_is_refused(kind, tmp_path, App):
+    path = tmp_path / f"far.{kind}"
+    if kind == "stl":
+        box_stl(path, offset=(1e9, 0, 0))
+    else:
+        import Part
+        Part.makeBox(300, 40, 40, App.Vector(1e9, 0, 0)).exportStep(str(path))
+    out = tmp_path / "out"
+    assert_refused(run(path, out, *PRINTER, *FAST, "--connector", "none"), out,
+                   "from the origin", "move it")
+
+
+@pytest.mark.parametrize("kind", ["stl", "step"])
+def test_model_in_metres_is_chopped_with_a_hint_to_scale(kind, tmp_path, App):
+    path = tmp_path / f"metres.{kind}"
+    if kind == "stl":
+        box_stl(path, extents=(0.3, 0.04, 0.04))
+    else:
+        import Part
+        Part.makeBox(0.3, 0.04, 0.04).exportStep(str(path))
+    out = tmp_path / "out"
+    report, stderr = assert_chopped(run(path, out, *PRINTER, *FAST, "--quiet"), out, App,
+                                    pieces=1)
+    (warning,) = warnings_of(stderr)
+    assert "--scale 1000" in warning and "metres" in warning
+    assert report["input"]["volume_mm3"] == pytest.approx(0.3 * 0.04 * 0.04, rel=1e-6)
+
+
+def test_printer_smaller_than_a_connector(tmp_path):
+    path = box_stl(tmp_path / "box.stl")
+    out = tmp_path / "out"
+    assert_refused(run(path, out, "--printer", "3x3x3", *FAST), out, "--printer",
+                   "--connector none")
+
+
+def test_printer_far_too_small_for_the_model(tmp_path):
+    path = box_stl(tmp_path / "box.stl")
+    out = tmp_path / "out"
+    assert_refused(run(path, out, "--printer", "3x3x3", *FAST, "--connector", "none"), out,
+                   "pieces", "--printer", "--scale")
+
+
+# ---------------------------------------------------------------------------------------------
+# Output folders
+
+@pytest.fixture(scope="module")
+def small_box(tmp_path_factory):
+    return box_stl(tmp_path_factory.mktemp("input") / "box.stl")
+
+
+@pytest.mark.parametrize("below", ["out", "deeper/out"])
+def test_output_under_a_file(below, small_box, tmp_path):
+    # Tests may run as root, where chmod 0o555 does not stop writes: a file as the parent is
+    # refused for everyone. test_output_in_a_read_only_folder covers chmod when not root.
+    blocker = tmp_path / "a_file"
+    blocker.write_text("mine")
+    out = blocker / below
+    assert_refused(run(small_box, out, *PRINTER, *FAST), out, f"{blocker} is a file",
+                   "choose another --out")
+    assert blocker.read_text() == "mine" and sorted(os.listdir(tmp_path)) == ["a_file"]
+
+
+def test_output_in_proc(small_box):
+    out = "/proc/chopper-hostile-test/out"        # /proc takes no new folders, even from root
+    assert_refused(run(small_box, out, *PRINTER, *FAST), out, "cannot make the folder",
+                   "writable --out")
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes through chmod 0o555")
+def test_output_in_a_read_only_folder(small_box, tmp_path):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o555)
+    try:
+        out = locked / "out"
+        assert_refused(run(small_box, out, *PRINTER, *FAST), out, "cannot write", "--out")
+    finally:
+        locked.chmod(0o755)
+
+
+def test_output_folder_is_created_several_levels_deep(small_box, tmp_path, App):
+    out = tmp_path / "a" / "b" / "c" / "out"
+    assert_chopped(run(small_box, out, *PRINTER, *FAST, "--quiet"), out, App, pieces=2)
+
+
+def test_bad_input_leaves_no_created_parent_folders(tmp_path):
+    path = tmp_path / "empty.stl"
+    path.write_bytes(b"")
+    out = tmp_path / "a" / "b" / "out"
+    assert_refused(run(path, out, *PRINTER), out, "is empty")
+    assert not (tmp_path / "a").exists()
+
+
+def test_output_folder_with_files(small_box, tmp_path, App):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    result = run(small_box, out, *PRINTER, *FAST)
+    code, _, stderr = result
+    assert code == 2 and len(stderr.strip().splitlines()) == 1
+    assert "already holds files" in stderr and "--overwrite" in stderr
+    assert sorted(os.listdir(out)) == ["keep.txt"] and (out / "keep.txt").read_text() == "mine"
+    assert not left_behind(out)[1:]
+    assert_chopped(run(small_box, out, *PRINTER, *FAST, "--quiet", "--overwrite"), out, App,
+                   pieces=2)
+    assert not (out / "keep.txt").exists()
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root reads through chmod 0")
+def test_unreadable_input(tmp_path):
+    path = box_stl(tmp_path / "secret.stl")
+    path.chmod(0)
+    out = tmp_path / "out"
+    try:
+        assert_refused(chopper(path, "--out", out, *PRINTER), out, "cannot read", "readable")
+    finally:
+        path.chmod(0o644)
+
+
+def test_output_is_a_file(small_box, tmp_path):
+    out = tmp_path / "out"
+    out.write_text("mine")
+    code, _, stderr = run(small_box, out, *PRINTER, *FAST)
+    assert code == 2 and len(stderr.strip().splitlines()) == 1
+    assert "is a file" in stderr and "; " in stderr
+    assert out.read_text() == "mine"
+
+
+def test_overwrite_refuses_an_output_folder_holding_the_input(tmp_path):
+    folder = tmp_path / "models"
+    folder.mkdir()
+    path = box_stl(folder / "box.stl")
+    code, _, stderr = run(path, folder, *PRINTER, *FAST, "--overwrite")
+    assert code == 2 and len(stderr.strip().splitlines()) == 1
+    assert "is inside --out" in stderr and "choose another --out" in stderr
+    assert sorted(os.listdir(folder)) == ["box.stl"]
+    assert not left_behind(folder)[1:]
+
+
+# ---------------------------------------------------------------------------------------------
+# A disk that fills up while the pieces are written
+
+@pytest.fixture(scope="module")
+def small_step(tmp_path_factory, App):
+    import Part
+    path = tmp_path_factory.mktemp("input") / "box.step"
+    Part.makeBox(300, 40, 40).exportStep(str(path))
+    return path
+
+
+def _no_bigger_files_than(limit):
+    def limit_files():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)     # a write past the limit fails: EFBIG
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+    return limit_files
+
+
+@pytest.mark.parametrize("kind, limit", [
+    ("stl", 3_000),       # the first piece's STL: trimesh's write fails with EFBIG
+    ("stl", 10_000),      # the pieces fit; FreeCAD's saveAs stops the .FCStd there, silently
+    ("step", 50_000),     # OCC's STEP writer fails: "Cannot open file", without an errno
+])
+def test_file_size_limit_mid_export(kind, limit, small_box, small_step, tmp_path):
+    """RLIMIT_FSIZE makes every write past ``limit`` bytes fail with EFBIG, much as a full disk
+    fails with ENOSPC (test_disk_full_mid_export, which needs a tmpfs mount)."""
+    path = small_box if kind == "stl" else small_step
+    out = tmp_path / "out"
+    before = path.read_bytes()
+    done = subprocess.run([sys.executable, "-m", "ChopperWorkbench.cli", "chop", str(path),
+                           "--out", str(out), *PRINTER, *FAST],
+                          capture_output=True, text=True, cwd=ROOT, timeout=300,
+                          preexec_fn=_no_bigger_files_than(limit))
+    assert path.read_bytes() == before
+    assert_refused((done.returncode, done.stdout, done.stderr), out, "file too large",
+                   str(out), "ulimit -f")
+    assert "step 1:" in done.stdout          # it failed while writing, not before
+    assert not os.listdir(tmp_path)
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 200 kB tmpfs, or skip where mounting is not allowed."""
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=200k", "tmpfs", str(disk)],
+                             capture_output=True)
+    if mounted.returncode:
+        pytest.skip(f"cannot mount a tmpfs: {mounted.stderr.decode().strip()}")
+    try:
+        yield disk
+    finally:
+        if subprocess.run(["umount", str(disk)]).returncode:
+            subprocess.run(["umount", "-l", str(disk)])
+
+
+@pytest.mark.parametrize("kind", ["stl", "step"])
+def test_disk_full_mid_export(kind, small_box, small_step, small_disk):
+    if kind == "stl":       # mesh pieces are small: leave room for them, not for the document
+        stat = os.statvfs(small_disk)
+        with open(small_disk / "filler", "wb") as f:
+            f.write(b"\0" * (stat.f_bavail * stat.f_frsize - 24_000))
+    # a STEP piece with its connectors is over 100 kB: the second does not fit
+    path = small_box if kind == "stl" else small_step
+    out = small_disk / "out"
+    result = run(path, out, *PRINTER, *FAST)
+    assert_refused(result, out, "no space left", str(out), "free some space")
+    assert "step 1:" in result[1]
+    assert sorted(os.listdir(small_disk)) == (["filler"] if kind == "stl" else [])
