@@ -45,6 +45,27 @@ def measure(out, report):
         App.closeDocument(doc.Name)
 
 
+def write(rows, folder):
+    """connectors.json and the connectors.md table of the rows."""
+    os.makedirs(folder, exist_ok=True)
+    with open(os.path.join(folder, "connectors.json"), "w") as f:
+        json.dump(rows, f, indent=1)
+    with open(os.path.join(folder, "connectors.md"), "w") as f:
+        f.write("| case | flags | result | parts | pins | cuts | sections | connectors | unjoined | "
+                "radii mm | side gap mm | bottom gap mm | min wall mm | sites s | anneal s | "
+                "cad s | wall s |\n" + "|---" * 17 + "|\n")
+        for r in rows:
+            f.write(f"| {r['case']} | {r['flags']} | {r['result']} | {r.get('parts', '–')} | "
+                    f"{r.get('pins', '–')} | "
+                    f"{r.get('cuts', '–')} | {r.get('sections', '–')} | "
+                    f"{r.get('connectors', '–')} | {r.get('unjoined', '–')} | "
+                    f"{', '.join(f'{v:g}' for v in r.get('radii', [])) or '–'} | "
+                    f"{span(r.get('side_gap'))} | {span(r.get('bottom_gap'))} | "
+                    + (f"{r['min_wall']:.2f}" if r.get("min_wall") is not None else "–")
+                    + f" | {r.get('sites_s', 0):.2f} | {r.get('anneal_s', 0):.2f} | "
+                    f"{r.get('cad_s', 0):.1f} | {r['wall_s']:.1f} |\n")
+
+
 def span(values):
     return "–" if values is None else f"{values[0]:.3f}–{values[1]:.3f}"
 
@@ -54,7 +75,13 @@ def main():
     parser.add_argument("--out", default=os.path.join(ROOT, "bench"))
     parser.add_argument("--only", nargs="*", default=[])
     parser.add_argument("--timeout", type=float, default=1200)
+    parser.add_argument("--table-from", metavar="JSON",
+                        help="only write the table again from a connectors.json")
     args = parser.parse_args()
+    if args.table_from:
+        with open(args.table_from) as f:
+            write(json.load(f), args.out)
+        return
     rows = []
     with tempfile.TemporaryDirectory() as workdir:
         for case in cases():
@@ -88,23 +115,7 @@ def main():
             row.pop("out")
             rows.append(row)
             print(json.dumps(row), flush=True)
-    os.makedirs(args.out, exist_ok=True)
-    with open(os.path.join(args.out, "connectors.json"), "w") as f:
-        json.dump(rows, f, indent=1)
-    with open(os.path.join(args.out, "connectors.md"), "w") as f:
-        f.write("| case | flags | result | parts | pins | cuts | sections | connectors | unjoined | "
-                "radii mm | side gap mm | bottom gap mm | min wall mm | sites s | anneal s | "
-                "cad s | wall s |\n" + "|---" * 17 + "|\n")
-        for r in rows:
-            f.write(f"| {r['case']} | {r['flags']} | {r['result']} | {r.get('parts', '–')} | "
-                    f"{r.get('pins', '–')} | "
-                    f"{r.get('cuts', '–')} | {r.get('sections', '–')} | "
-                    f"{r.get('connectors', '–')} | {r.get('unjoined', '–')} | "
-                    f"{', '.join(f'{v:g}' for v in r.get('radii', [])) or '–'} | "
-                    f"{span(r.get('side_gap'))} | {span(r.get('bottom_gap'))} | "
-                    + (f"{r['min_wall']:.2f}" if r.get("min_wall") is not None else "–")
-                    + f" | {r.get('sites_s', 0):.2f} | {r.get('anneal_s', 0):.2f} | "
-                    f"{r.get('cad_s', 0):.1f} | {r['wall_s']:.1f} |\n")
+    write(rows, args.out)
     print(f"written to {args.out}/connectors.md, connectors.json")
 
 
