@@ -107,16 +107,14 @@ class ExplodeCommand:
     """Toggle the exploded view of the selected chop."""
 
     def GetResources(self):
-        resources = {
+        return {
+            "Pixmap": ICON,
             "MenuText": QT_TRANSLATE_NOOP("Chopper_Explode", "Explode"),
             "ToolTip": QT_TRANSLATE_NOOP(
                 "Chopper_Explode",
                 "Show the pieces of the selected chop pulled apart along their cuts, or put "
                 "them back (the view only: the document does not change)"),
         }
-        if os.path.isfile(ICON):
-            resources["Pixmap"] = ICON
-        return resources
 
     def IsActive(self):
         chop = selected_chop()

@@ -102,16 +102,14 @@ class ExportCommand:
     """Export the selected chop's pieces, pins and report.json."""
 
     def GetResources(self):
-        resources = {
+        return {
+            "Pixmap": ICON,
             "MenuText": QT_TRANSLATE_NOOP("Chopper_Export", "Export pieces…"),
             "ToolTip": QT_TRANSLATE_NOOP(
                 "Chopper_Export",
                 "Write every piece and dowel pin of the selected chop (STEP, STL, 3MF), as "
                 "assembled or laid on the printer's bed, with report.json"),
         }
-        if os.path.isfile(ICON):
-            resources["Pixmap"] = ICON
-        return resources
 
     def IsActive(self):
         return selected_chop() is not None
