@@ -7,7 +7,7 @@ SYSTEM_PYTHON ?= /usr/bin/python3
 VENV := .venv
 STAMP := $(VENV)/.installed
 
-.PHONY: setup system demo test bench bench-connectors clean
+.PHONY: setup system demo test bench bench-connectors fuzz clean
 
 setup: system $(STAMP)
 
@@ -41,6 +41,11 @@ bench: setup
 bench-connectors: setup
 	$(VENV)/bin/python bench/connectors.py --out bench
 	$(VENV)/bin/python -m ChopperWorkbench.core.anneal
+
+# Hundreds of random CSG solids chopped and checked (tests/test_fuzz.py runs a few in CI);
+# writes fuzz-report.md with the counts tried / chopped / refused / failed.
+fuzz: setup
+	$(VENV)/bin/python tools/fuzz.py --examples 300
 
 clean:
 	rm -rf $(VENV) out

@@ -206,3 +206,23 @@ def test_a_solid_far_from_the_origin_is_cut_right(doc, App):
                                                                 rel=1e-6)
     assert len(document.connectors_of(chop)) >= 2
     assert all(p.FitsPrinter and p.Shape.isValid() for p in pieces)
+
+
+def test_a_placed_source_that_fits_stays_where_it_is(doc, App):
+    """Regression (found by the fuzz test): FreeCAD put the piece feature's own (identity)
+    Placement on an uncut piece, moving it off a turned source."""
+    import Part
+    from ChopperWorkbench.cad import document
+    from ChopperWorkbench.core.connectors import ConnectorSettings
+    shape = Part.makeBox(50, 20, 10)
+    shape.rotate(App.Vector(0, 0, 0), App.Vector(0, 1, 3), 83)
+    source = doc.addObject("Part::Feature", "Turned")
+    source.Shape = shape
+    joints = ConnectorSettings(kind="none")
+    chop = document.chop_selected(doc, source, document.default_settings(joints, PRINTER),
+                                  joints=joints)
+    (piece,) = document.pieces_of(chop)
+    assert piece.Shape.common(source.Shape).Volume == pytest.approx(50 * 20 * 10, rel=1e-9)
+    piece.touch()
+    doc.recompute()
+    assert piece.Shape.common(source.Shape).Volume == pytest.approx(50 * 20 * 10, rel=1e-9)

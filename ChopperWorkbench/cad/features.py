@@ -153,6 +153,9 @@ class Piece(Proxy):
         raw = shapes.cut_piece(obj.Chop.Source.Shape, self.steps(obj))
         shape, issues = Connector.apply(raw, obj, obj.Connectors)
         obj.ConnectorIssues = issues
+        # FreeCAD puts a feature's Placement on the shape it is given: give it the shape's own
+        # (an uncut piece keeps the source's placement; cut ones come out of OCC placed already).
+        obj.Placement = shape.Placement
         obj.Shape = shape
         self.set_pose(obj, shapes.print_pose(shape, Chop.printer(obj.Chop), self.known_frames(obj)))
 
