@@ -6,7 +6,6 @@ output folder and no hidden staging folder (".<name>.*", see export.staged_folde
 and the input file byte for byte as it was. Models are tiny and the search fast (beam 1, 20 mm
 spacing, one worker)."""
 
-import json
 import os
 import resource
 import signal

@@ -328,7 +328,6 @@ def _fragile(part, normal, offsets, settings):
     mesh = part.mesh
     arrays = part.arrays()
     points, point_normals = part.surface_samples()
-    heights = points @ normal
     along = point_normals @ normal
     vertex_h = arrays.vertices @ normal
     edge_h = vertex_h[arrays.edges]
