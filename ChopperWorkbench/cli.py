@@ -96,6 +96,9 @@ def _parser():
     chop.add_argument("--object", metavar="LABEL",
                       help="for .FCStd input: the label of the solid to chop (default: the only "
                       "or the largest solid)")
+    chop.add_argument("--solid", type=int, metavar="N",
+                      help="chop only the Nth separate solid (or mesh body) of the input, in "
+                      "file order; by default each is chopped on its own into DIR/<name>-solidN")
     chop.add_argument("--beam-width", type=int, default=4, metavar="N",
                       help="trees kept at each search step; larger is slower and may find "
                       "better cuts (default 4)")
@@ -199,7 +202,7 @@ def chop_command(args, say):
         App = ensure_freecad()
     except FreeCADMissing as error:
         raise UsageError(str(error)) from None
-    from .cad import document, export, inputs, shapes
+    from .cad import export, inputs, shapes
     from .core.objectives import default_weights
     from .core.search import SearchError, SearchSettings
 
@@ -233,86 +236,117 @@ def chop_command(args, say):
                               density=args.density * 1e-9, youngs_modulus=args.youngs_modulus)
     try:
         with export.staged_folder(args.out, args.overwrite) as staging:
-            model = inputs.load(args.input, args.scale, args.object)
+            model = inputs.load(args.input, args.scale, args.object, args.solid)
             for warning in model.warnings:
                 print(f"chopper: warning: {warning}", file=sys.stderr)
-            (sx, sy, sz), volume = model.size()
             _check_printer(args, joints, model.size())
-            kind = "mesh" if model.mesh is not None else "solid"
-            say(f"{args.input}: {kind} {sx:.1f} x {sy:.1f} x {sz:.1f} mm, {volume:.0f} mm³; "
-                f"printer {_size(args.printer)} mm")
-
-            def progress(p):
-                best = min(p.beam)
-                say(f"step {p.step}: {len(p.beam)} trees, best f={best[0]:.4f} "
-                    f"({best[1]} parts, {best[2]} fit), {p.candidates} cuts evaluated, "
-                    f"{p.elapsed_s:.1f} s")
-
-            doc = App.newDocument(export.file_stem(model.label))
-            try:
-                if model.mesh is not None:
-                    if args.avoid_faces or args.prefer_faces:
-                        raise UsageError("--avoid-faces and --prefer-faces name faces of a CAD "
-                                         "solid; a mesh has none")
-                    from .cad import meshes
-                    source = doc.addObject("Mesh::Feature", "Source")
-                    source.Label, source.Mesh = model.label, meshes.to_freecad(model.mesh)
-                    plan, search_info, mesh = document.plan_for_mesh(model.mesh, settings,
-                                                                     progress)
-                else:
-                    source = doc.addObject("Part::Feature", "Source")
-                    source.Label, source.Shape = model.label, model.shape
-                    plan, search_info, mesh = document.plan_for(
-                        model.shape, settings, progress, avoid=args.avoid_faces,
-                        prefer=args.prefer_faces)
-                searched = time.perf_counter()
-                layout = document.connector_layout(mesh, plan, settings.printer, joints,
-                                                   search_info["deflection_mm"])
-                placed = time.perf_counter()
-                chop = document.build(doc, source, plan, settings, args.avoid_faces,
-                                      args.prefer_faces, layout, joints)
-                missing = layout.missing()
-                for component, reason in missing:
-                    print(f"chopper: {'warning: ' if args.allow_missing_connectors else ''}"
-                          f"cut {component.cut + 1}: a section of {component.area:.0f} mm² "
-                          f"near {_point(component.centre)} has no connector: {reason}",
-                          file=sys.stderr)
-                if missing and not args.allow_missing_connectors:
-                    raise UsageError(f"{len(missing)} cross-section part(s) cannot take a "
-                                     "connector (listed above); try a smaller "
-                                     "--min-connector-radius or --min-wall, --connector none, or "
-                                     "--allow-missing-connectors to write the pieces anyway")
-                _check_pieces(chop)
-                built = time.perf_counter()
-                files = export.write_pieces(chop, staging, mesh_step=args.step)
-                doc_name = export.file_stem(model.label) + ".FCStd"
-                doc.saveAs(os.path.join(staging, doc_name))
-                exported = time.perf_counter()
-                timings = {"search": searched - started, "connectors": placed - searched,
-                           "connector_sites": layout.seconds["sites"],
-                           "connector_annealing": layout.seconds["anneal"],
-                           "cad": built - placed,
-                           "export": exported - built, "total": exported - started}
-                data = export.report(chop, args.input, files, timings, {
-                    "document": doc_name, "search": {
-                        **search_info, "beam_width": args.beam_width,
-                        "plane_spacing_mm": args.plane_spacing, "normals": args.normals,
-                        "connector": args.connector,
-                        "connector_radius_mm": args.connector_radius,
-                        "min_connector_radius_mm": joints.min_radius, "weights": weights,
-                        "upright": args.upright, "workers": args.workers},
-                    "freecad": export.freecad_version(), "warnings": model.warnings})
+            solids = model.solids()
+            if len(solids) == 1:
+                result = _chop_model(App, model, args, settings, joints, staging, say, started)
+                written = [result]
+            else:
+                say(f"{args.input} holds {len(solids)} separate solids: each is chopped on its "
+                    "own, into a folder of its own (choose one with --solid N)")
+                written = []
+                for number, solid in enumerate(solids, 1):
+                    folder = os.path.join(staging, export.file_stem(solid.label))
+                    os.mkdir(folder)
+                    try:
+                        written.append(_chop_model(App, solid, args, settings, joints, folder,
+                                                   say, time.perf_counter()))
+                    except (UsageError, shapes.ShapeError, SearchError) as error:
+                        raise UsageError(f"solid {number} of {len(solids)}: {error} (or chop "
+                                         "the others alone with --solid N)") from None
+                index = export.solids_report(model, args.input, args.printer,
+                                             [(os.path.basename(os.path.dirname(path)), data)
+                                              for path, data in written],
+                                             time.perf_counter() - started)
                 with open(os.path.join(staging, "report.json"), "w") as out:
-                    json.dump(data, out, indent=1)
-            finally:
-                App.closeDocument(doc.Name)
+                    json.dump(index, out, indent=1)
     except (shapes.ShapeError, SearchError) as error:
         raise UsageError(str(error)) from None
-    pins = sum(1 for piece in data["pieces"] if piece.get("pin"))
-    say(f"{len(files) - pins} pieces" + (f" and {pins} dowel pins" if pins else "")
-        + f", {len(data['connectors'])} connectors, written to {os.path.abspath(args.out)} in "
-        f"{timings['total']:.1f} s")
+    reports = [data for _, data in written]
+    pins = sum(1 for data in reports for piece in data["pieces"] if piece.get("pin"))
+    pieces = sum(len(data["pieces"]) for data in reports) - pins
+    connectors = sum(len(data["connectors"]) for data in reports)
+    say(f"{pieces} pieces" + (f" and {pins} dowel pins" if pins else "")
+        + f", {connectors} connectors, written to {os.path.abspath(args.out)} in "
+        f"{time.perf_counter() - started:.1f} s")
     return EXIT_OK
+
+
+def _chop_model(App, model, args, settings, joints, folder, say, started):
+    """Search, place connectors, build the document and write one solid's pieces, its .FCStd
+    and report.json into ``folder``. Returns (report path, report)."""
+    from .cad import document, export
+    (sx, sy, sz), volume = model.size()
+    kind = "mesh" if model.mesh is not None else "solid"
+    say(f"{model.label}: {kind} {sx:.1f} x {sy:.1f} x {sz:.1f} mm, {volume:.0f} mm³; "
+        f"printer {_size(args.printer)} mm")
+
+    def progress(p):
+        best = min(p.beam)
+        say(f"step {p.step}: {len(p.beam)} trees, best f={best[0]:.4f} "
+            f"({best[1]} parts, {best[2]} fit), {p.candidates} cuts evaluated, "
+            f"{p.elapsed_s:.1f} s")
+
+    doc = App.newDocument(export.file_stem(model.label))
+    try:
+        if model.mesh is not None:
+            if args.avoid_faces or args.prefer_faces:
+                raise UsageError("--avoid-faces and --prefer-faces name faces of a CAD solid; a "
+                                 "mesh has none")
+            from .cad import meshes
+            source = doc.addObject("Mesh::Feature", "Source")
+            source.Label, source.Mesh = model.label, meshes.to_freecad(model.mesh)
+            plan, search_info, mesh = document.plan_for_mesh(model.mesh, settings, progress)
+        else:
+            source = doc.addObject("Part::Feature", "Source")
+            source.Label, source.Shape = model.label, model.shape
+            plan, search_info, mesh = document.plan_for(
+                model.shape, settings, progress, avoid=args.avoid_faces,
+                prefer=args.prefer_faces)
+        searched = time.perf_counter()
+        layout = document.connector_layout(mesh, plan, settings.printer, joints,
+                                           search_info["deflection_mm"])
+        placed = time.perf_counter()
+        chop = document.build(doc, source, plan, settings, args.avoid_faces, args.prefer_faces,
+                              layout, joints)
+        missing = layout.missing()
+        for component, reason in missing:
+            print(f"chopper: {'warning: ' if args.allow_missing_connectors else ''}"
+                  f"cut {component.cut + 1}: a section of {component.area:.0f} mm² near "
+                  f"{_point(component.centre)} has no connector: {reason}", file=sys.stderr)
+        if missing and not args.allow_missing_connectors:
+            raise UsageError(f"{len(missing)} cross-section part(s) cannot take a connector "
+                             "(listed above); try a smaller --min-connector-radius or "
+                             "--min-wall, --connector none, or --allow-missing-connectors to "
+                             "write the pieces anyway")
+        _check_pieces(chop)
+        built = time.perf_counter()
+        files = export.write_pieces(chop, folder, mesh_step=args.step)
+        doc_name = export.file_stem(model.label) + ".FCStd"
+        doc.saveAs(os.path.join(folder, doc_name))
+        exported = time.perf_counter()
+        timings = {"search": searched - started, "connectors": placed - searched,
+                   "connector_sites": layout.seconds["sites"],
+                   "connector_annealing": layout.seconds["anneal"],
+                   "cad": built - placed, "export": exported - built,
+                   "total": exported - started}
+        data = export.report(chop, args.input, files, timings, {
+            "document": doc_name, "search": {
+                **search_info, "beam_width": args.beam_width,
+                "plane_spacing_mm": args.plane_spacing, "normals": args.normals,
+                "connector": args.connector, "connector_radius_mm": args.connector_radius,
+                "min_connector_radius_mm": joints.min_radius, "weights": settings.weights,
+                "upright": args.upright, "workers": args.workers},
+            "freecad": export.freecad_version(), "warnings": model.warnings})
+        path = os.path.join(folder, "report.json")
+        with open(path, "w") as out:
+            json.dump(data, out, indent=1)
+        return path, data
+    finally:
+        App.closeDocument(doc.Name)
 
 
 def _check_output(input_path, out, overwrite):

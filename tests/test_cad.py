@@ -226,3 +226,22 @@ def test_a_placed_source_that_fits_stays_where_it_is(doc, App):
     piece.touch()
     doc.recompute()
     assert piece.Shape.common(source.Shape).Volume == pytest.approx(50 * 20 * 10, rel=1e-9)
+
+
+def test_a_document_object_of_several_solids_is_refused_not_merged(doc, App):
+    """In the document a Chop has one source solid: a compound of two says how to split it."""
+    import Part
+    import trimesh
+    from ChopperWorkbench.cad import document, meshes, shapes
+    far = Part.makeBox(100, 40, 40)
+    far.translate(App.Vector(0, 100, 0))
+    compound = doc.addObject("Part::Feature", "Two")
+    compound.Shape = Part.makeCompound([Part.makeBox(300, 40, 40), far])
+    mesh = doc.addObject("Mesh::Feature", "TwoMeshes")
+    mesh.Mesh = meshes.to_freecad(trimesh.util.concatenate(
+        [trimesh.creation.box((300, 40, 40)),
+         trimesh.creation.box((40, 40, 40)).apply_translation((0, 100, 0))]))
+    for source, how in ((compound, "Explode compound"), (mesh, "Split by components")):
+        with pytest.raises(shapes.ShapeError, match=f"holds 2 separate solids.*{how}"):
+            document.ChopJob(source)
+    assert len(doc.Objects) == 2

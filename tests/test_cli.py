@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, corpus_case
+from tools import verify
 
 
 def chopper(*args, cwd=None):
@@ -19,44 +20,12 @@ def chopper(*args, cwd=None):
 
 
 def read_back(out, App, printer):
-    """Check the output folder independently of the run: every piece reads back, as a valid
-    solid from its STEP (CAD input) or as a watertight mesh from its STL and 3MF (mesh input),
-    that fits the printer in its reported rotation; returns the report."""
-    import Part
-    import trimesh
-    from ChopperWorkbench.cad import shapes
-    from ChopperWorkbench.core import meshcut
-    with open(os.path.join(out, "report.json")) as f:
-        report = json.load(f)
-    assert report["schema"] == "chopper-report/1"
+    """Check the output folder independently of the run (tools/verify.py: every piece reads back
+    valid and closed, fits the printer in its reported rotation, none overlap, the volumes add
+    up); returns the report."""
+    report, problems = verify.check_folder(out)
+    assert not problems, problems
     assert report["printer_mm"] == list(printer)
-    total = 0.0
-    for piece in report["pieces"]:
-        assert piece["fits"] is True and piece["valid"] is True
-        if piece.get("pin"):            # a dowel pin: a small piece of its own, not of the input
-            continue
-        if piece["step"]:
-            shape = Part.Shape()
-            shape.read(os.path.join(out, piece["step"]))
-            assert shape.Solids and shape.isValid()
-            vertices, _ = shapes.tessellate(shape, 0.02)
-            volume = shapes.precise_volume(shape)
-        else:
-            mesh = trimesh.load(os.path.join(out, piece["stl"]), force="mesh")
-            assert mesh.is_watertight
-            (again,) = meshcut.read_3mf(os.path.join(out, piece["3mf"])).values()
-            assert again.volume == pytest.approx(mesh.volume, rel=1e-6)
-            vertices, volume = mesh.vertices, mesh.volume
-        turned = vertices @ np.array(piece["print_rotation"]).T
-        extents = turned.max(axis=0) - turned.min(axis=0)
-        assert np.all(extents <= np.array(printer) + 1e-3), (piece["name"], extents)
-        assert os.path.getsize(os.path.join(out, piece["stl"])) > 84
-        total += volume
-    # the input's volume, plus what each peg adds and each (slightly larger) socket takes
-    expected = report["input"]["volume_mm3"] + sum(c["volume_change_mm3"]
-                                                   for c in report["connectors"])
-    assert total == pytest.approx(expected, rel=1e-4)
-    assert len(report["cuts"]) == len(report["pieces"]) - 1
     assert set(report["timings_s"]) >= {"search", "cad", "export", "total"}
     return report
 

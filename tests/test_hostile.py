@@ -6,6 +6,7 @@ output folder and no hidden staging folder (".<name>.*", see export.staged_folde
 and the input file byte for byte as it was. Models are tiny and the search fast (beam 1, 20 mm
 spacing, one worker)."""
 
+import json
 import os
 import resource
 import signal
@@ -197,17 +198,67 @@ def test_fcstd_with_no_solid(tmp_path, App):
     assert_refused(run(path, out, *PRINTER), out, "no solid")
 
 
-def test_compound_of_two_solids_is_chopped_as_one_model_with_a_warning(tmp_path, App):
+def two_solids(tmp_path, App):
+    """A STEP file with a 300 mm bar (needs a cut) and a 100 mm bar beside it (fits)."""
     import Part
     second = Part.makeBox(100, 40, 40)
     second.translate(App.Vector(0, 100, 0))
     path = tmp_path / "two.step"
     Part.makeCompound([Part.makeBox(300, 40, 40), second]).exportStep(str(path))
+    return path
+
+
+def test_compound_of_two_solids_is_chopped_solid_by_solid(tmp_path, App):
+    """Each solid is chopped on its own into a folder of its own (no piece holds bits of both),
+    and the top report indexes them."""
+    path = two_solids(tmp_path, App)
     out = tmp_path / "out"
-    report, stderr = assert_chopped(run(path, out, *PRINTER, *FAST, "--quiet"), out, App)
-    assert any("2 separate solids" in w for w in warnings_of(stderr)), stderr
-    assert report["input"]["volume_mm3"] == pytest.approx(400 * 40 * 40, rel=1e-6)
-    assert len(report["pieces"]) >= 2
+    code, stdout, stderr = run(path, out, *PRINTER, *FAST)
+    assert code == 0, stderr
+    assert "2 separate solids" in stdout
+    with open(out / "report.json") as f:
+        index = json.load(f)
+    assert index["input"]["solids"] == 2
+    assert index["input"]["volume_mm3"] == pytest.approx(400 * 40 * 40, rel=1e-6)
+    first, second = index["solids"]
+    assert (first["folder"], second["folder"]) == ("two-solid1", "two-solid2")
+    reports = [read_back(out / s["folder"], App, (200.0, 200.0, 200.0)) for s in index["solids"]]
+    assert [r["input"]["volume_mm3"] for r in reports] == pytest.approx(
+        [300 * 40 * 40, 100 * 40 * 40], rel=1e-6)
+    assert len(reports[0]["pieces"]) >= 2 and len(reports[1]["pieces"]) == 1
+    assert first["pieces"] == [f"two-solid1/{p['name']}" for p in reports[0]["pieces"]]
+    assert not left_behind(out)[1:]
+
+
+def test_one_solid_of_a_compound_is_chosen_with_solid(tmp_path, App):
+    path = two_solids(tmp_path, App)
+    out = tmp_path / "out"
+    report, stderr = assert_chopped(run(path, out, *PRINTER, *FAST, "--solid", "2", "--quiet"),
+                                    out, App, pieces=1)
+    assert report["input"]["volume_mm3"] == pytest.approx(100 * 40 * 40, rel=1e-6)
+    assert any("chopping solid 2 of the 2" in w for w in warnings_of(stderr)), stderr
+    assert_refused(run(path, tmp_path / "bad", *PRINTER, *FAST, "--solid", "3"),
+                   tmp_path / "bad", "--solid 3", "from 1 to 2")
+
+
+def test_mesh_bodies_are_chopped_one_by_one_and_a_void_stays_with_its_body(tmp_path, App):
+    """Two bodies, the long one hollow: two folders, the void inside the first body's pieces."""
+    import trimesh
+    long = trimesh.creation.box((300, 60, 60))
+    void = trimesh.creation.box((100, 20, 20))
+    void.invert()
+    small = trimesh.creation.box((50, 50, 50))
+    small.apply_translation((0, 200, 0))
+    path = tmp_path / "bodies.stl"
+    trimesh.util.concatenate([long, void, small]).export(str(path))
+    out = tmp_path / "out"
+    code, _, stderr = run(path, out, *PRINTER, *FAST, "--quiet")
+    assert code == 0, stderr
+    with open(out / "report.json") as f:
+        index = json.load(f)
+    volumes = [read_back(out / s["folder"], App, (200.0, 200.0, 200.0))["input"]["volume_mm3"]
+               for s in index["solids"]]
+    assert volumes == pytest.approx([300 * 60 * 60 - 100 * 20 * 20, 50 ** 3], rel=1e-9)
 
 
 # ---------------------------------------------------------------------------------------------

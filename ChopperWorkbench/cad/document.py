@@ -10,7 +10,7 @@ import numpy as np
 
 import FreeCAD as App
 
-from ..core import connectors
+from ..core import connectors, meshcut
 from ..core.connectors import ConnectorSettings
 from ..core.part import prepare_mesh
 from ..core.objectives import default_weights
@@ -285,8 +285,15 @@ class ChopJob:
         if is_mesh_object(source_obj):
             self.mesh, self.changes = source_mesh(source_obj)
             self.shape = None
+            solids = len(meshcut.bodies(self.mesh))
         else:
             self.shape, self.mesh = source_solid(source_obj).copy(), None
+            solids = len(self.shape.Solids)
+        if solids > 1:   # one cut through several bodies would give pieces holding bits of each
+            raise shapes.ShapeError(
+                f"'{source_obj.Label}' holds {solids} separate solids; chop them one at a time: "
+                "split it (Part > Compound > Explode compound, or Meshes > Split by components) "
+                "and select one")
         self.plan = self.layout = None
         self.seconds = 0.0
 

@@ -428,6 +428,25 @@ def report(chop, input_path, files, timings, extra=None):
             **(extra or {})}
 
 
+def solids_report(model, input_path, printer, reports, seconds):
+    """The report.json index of an input with several separate solids, each chopped on its own
+    into a folder: ``reports`` [(folder name, that folder's report)]."""
+    (sx, sy, sz), volume = model.size()
+    return {"schema": REPORT_SCHEMA,
+            "input": {"path": os.path.abspath(input_path), "volume_mm3": volume,
+                      "bbox_mm": [sx, sy, sz], "solids": len(reports)},
+            "printer_mm": [float(v) for v in printer],
+            "solids": [{"solid": number, "folder": folder,
+                        "report": f"{folder}/report.json",
+                        "volume_mm3": data["input"]["volume_mm3"],
+                        "bbox_mm": data["input"]["bbox_mm"],
+                        "pieces": [f"{folder}/{p['name']}" for p in data["pieces"]],
+                        "connectors": len(data["connectors"]),
+                        "sections_without_connector": len(data["sections_without_connector"])}
+                       for number, (folder, data) in enumerate(reports, 1)],
+            "timings_s": {"total": seconds}}
+
+
 def piece_valid(piece):
     """A solid piece is a valid closed B-rep; a mesh piece a watertight mesh."""
     if isinstance(piece.Proxy, features.MeshPiece):

@@ -38,10 +38,45 @@ class Model:
         box = self.shape.BoundBox
         return (box.XLength, box.YLength, box.ZLength), float(self.shape.Volume)
 
+    def solids(self):
+        """One Model per separate solid (CAD) or body (mesh, with its voids), in file order,
+        labelled '<label>-solid<N>'; [self] when there is only one. Each is chopped on its own:
+        a cut through two bodies would give pieces holding bits of both."""
+        if self.mesh is not None:
+            from ..core import meshcut
+            parts = [dict(mesh=prepare_mesh(b.vertices, b.faces))
+                     for b in meshcut.bodies(self.mesh)]
+        else:
+            parts = [dict(shape=s) for s in self.shape.Solids]
+        if len(parts) <= 1:
+            return [self]
+        return [Model(f"{self.label}-solid{n}", list(self.warnings), **part)
+                for n, part in enumerate(parts, 1)]
 
-def load(path, scale=1.0, object_label=None):
-    """The model in ``path`` as a validated solid, multiplied by ``scale``.
-    Raises shapes.ShapeError with a one-line reason for anything that cannot be chopped."""
+
+def load(path, scale=1.0, object_label=None, solid=None):
+    """The model in ``path`` as a validated solid, multiplied by ``scale``; with ``solid`` N, only
+    its Nth separate solid or body (1-based, file order). Raises shapes.ShapeError with a
+    one-line reason for anything that cannot be chopped."""
+    model = _load(path, scale, object_label)
+    if solid is None:
+        return model
+    solids = model.solids()
+    if not 1 <= solid <= len(solids):
+        raise shapes.ShapeError(f"--solid {solid}: {path} holds {_solids(len(solids))}; give "
+                                f"a number from 1 to {len(solids)}")
+    if len(solids) == 1:
+        return model
+    chosen = solids[solid - 1]
+    chosen.warnings.append(f"chopping solid {solid} of the {len(solids)} in {path} (--solid)")
+    return chosen
+
+
+def _solids(count):
+    return "1 solid" if count == 1 else f"{count} separate solids"
+
+
+def _load(path, scale, object_label):
     path = os.fspath(path)
     if os.path.isdir(path):
         raise shapes.ShapeError(f"{path} is a folder, not a model file; give the model file "
@@ -177,15 +212,13 @@ def _read_document(path, object_label, warnings):
 
 
 def _pick_solid(shape, path, warnings):
-    """The file's solids: one Solid, or all of them as a Compound chopped as one model (a piece
-    may then hold parts of several bodies). Loose faces or shells beside them are reported."""
+    """The file's solids: one Solid, or all of them as a Compound (Model.solids() parts them).
+    Loose faces or shells beside them are reported."""
     solids = shape.Solids
     if len(solids) <= 1:
         return solids[0] if solids else shape
     if len(shape.Shells) > sum(len(s.Shells) for s in solids):
         warnings.append(f"{path} also holds faces or shells that are not solids; they are left out")
-    warnings.append(f"{path} holds {len(solids)} separate solids; they are chopped together as "
-                    "one model")
     return Part.makeCompound(solids)
 
 
@@ -228,8 +261,4 @@ def _read_mesh(path, scale, warnings):
         raise shapes.ShapeError(f"{path}: {error}") from None
     if changes:
         warnings.append(f"{path} was repaired: " + "; ".join(changes))
-    bodies = sum(1 for body in mesh.split(only_watertight=False) if body.volume > 0)
-    if bodies > 1:
-        warnings.append(f"{path} holds {bodies} separate bodies; they are chopped together as "
-                        "one model")
     return mesh

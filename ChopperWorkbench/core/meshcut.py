@@ -285,10 +285,27 @@ def _orient_bodies(vertices, faces, flipped, original):
     inverted = volume < 0
     if inverted.any() and bodies > 1:
         for b in np.flatnonzero(inverted):
-            if _is_void(vertices, faces, labels, b, volume):
+            if _enclosing(vertices, faces, labels, b, volume) is not None:
                 inverted[b] = False
     _reverse(faces, flipped, labels, inverted, original)
     return faces, flipped
+
+
+def bodies(mesh):
+    """The separate solids of a closed, outward mesh, in order of their first face: each outer
+    shell with the voids inside it (a hollow body stays one solid)."""
+    labels = _body_labels(mesh.faces)
+    count = labels.max() + 1
+    if count == 1:
+        return [mesh]
+    volume = _body_volumes(mesh.vertices, mesh.faces, labels, count)
+    owner = np.arange(count)
+    for void in np.flatnonzero(volume < 0):
+        around = _enclosing(mesh.vertices, mesh.faces, labels, void, volume)
+        owner[void] = void if around is None else around
+    order = dict.fromkeys(owner[labels])
+    return [mesh.submesh([np.isin(labels, np.flatnonzero(owner == b))], append=True)
+            for b in order]
 
 
 def _reverse(faces, flipped, labels, bodies, original):
@@ -317,8 +334,9 @@ def _body_volumes(vertices, faces, labels, bodies):
     return np.bincount(labels, weights=v, minlength=bodies)
 
 
-def _is_void(vertices, faces, labels, body, volume):
-    """Whether inward-wound ``body`` lies inside one of the outward bodies (a hollow model)."""
+def _enclosing(vertices, faces, labels, body, volume):
+    """The outward body that inward-wound ``body`` lies inside (it is a void of a hollow
+    model), or None."""
     own = np.unique(faces[labels == body])
     probe = vertices[own[np.linspace(0, len(own) - 1, min(8, len(own))).astype(int)]]
     low, high = vertices[own].min(axis=0), vertices[own].max(axis=0)
@@ -328,8 +346,8 @@ def _is_void(vertices, faces, labels, body, volume):
         if (box.min(axis=0) > low).any() or (box.max(axis=0) < high).any():
             continue
         if (_winding_number(probe, vertices[shell]) > 0.5).all():
-            return True
-    return False
+            return other
+    return None
 
 
 def _winding_number(points, triangles):

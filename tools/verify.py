@@ -1,0 +1,145 @@
+"""Check a `chopper chop` output folder independently of the run that wrote it: only the files
+are read (report.json for names, rotations and the input's volume), never the run's document.
+
+For each piece: it reads back as a valid closed solid from its STEP (CAD input) or as a
+watertight mesh from its STL, whose 3MF holds the same volume (mesh input); it fits the printer
+in its reported print_rotation; no two pieces (nor dowel pins) overlap; and the pieces' volumes
+add up to the input's, plus what each connector adds or takes (≤ 1e-4 relative). A folder made
+from a file of several solids is checked solid by solid.
+
+    .venv/bin/python tools/verify.py OUT_DIR        # prints the problems, exit 1 if any"""
+
+import itertools
+import json
+import os
+import sys
+
+import numpy as np
+
+VOLUME_RTOL = 1e-4
+OVERLAP_RTOL = 1e-6        # pairwise common volume allowed, × the input's volume
+FIT_MM = 1e-3
+
+
+class Piece:
+    def __init__(self, entry, vertices, volume, solid):
+        self.name, self.entry = entry["name"], entry
+        self.vertices, self.volume, self.solid = vertices, volume, solid   # solid: Part or manifold
+
+
+def check_folder(out):
+    """(report, problems: [str]) for an output folder; an index report (several solids) is
+    returned with the problems of every solid's folder, prefixed by the folder's name."""
+    with open(os.path.join(out, "report.json")) as f:
+        report = json.load(f)
+    if "solids" not in report:
+        return report, check_solid(out, report)
+    problems = []
+    for entry in report["solids"]:
+        _, found = check_folder(os.path.join(out, entry["folder"]))
+        problems += [f"{entry['folder']}: {p}" for p in found]
+    return report, problems
+
+
+def check_solid(out, report):
+    problems = []
+    if report.get("schema") != "chopper-report/1":
+        problems.append(f"report schema is {report.get('schema')!r}")
+    printer = np.array(report["printer_mm"], float)
+    pieces = []
+    for entry in report["pieces"]:
+        if not (entry.get("fits") is True and entry.get("valid") is True):
+            problems.append(f"{entry['name']}: the report says fits={entry.get('fits')}, "
+                            f"valid={entry.get('valid')}")
+        try:
+            piece = _read(out, entry)
+        except Exception as error:    # noqa: BLE001  (a piece that does not read back)
+            problems.append(f"{entry['name']}: {error}")
+            continue
+        pieces.append(piece)
+        if entry.get("pin"):
+            continue
+        turned = piece.vertices @ np.array(entry["print_rotation"], float).T
+        extents = turned.max(axis=0) - turned.min(axis=0)
+        if np.any(extents > printer + FIT_MM):
+            problems.append(f"{piece.name} is {_mm(extents)} in its print rotation: it does "
+                            f"not fit the {_mm(printer)} printer")
+    volume = report["input"]["volume_mm3"]
+    for a, b in itertools.combinations(pieces, 2):
+        common = _common_volume(a, b)
+        if common > OVERLAP_RTOL * volume:
+            problems.append(f"{a.name} and {b.name} overlap by {common:.4g} mm³")
+    total = sum(p.volume for p in pieces if not p.entry.get("pin"))
+    expected = volume + sum(c.get("volume_change_mm3", 0.0) for c in report["connectors"])
+    if abs(total - expected) > VOLUME_RTOL * expected:
+        problems.append(f"the pieces hold {total:.7g} mm³, but the input and its connectors "
+                        f"{expected:.7g} mm³ (relative {abs(total - expected) / expected:.2g})")
+    if len(report["cuts"]) != sum(not p.get("pin") for p in report["pieces"]) - 1:
+        problems.append(f"{len(report['cuts'])} cuts for {len(report['pieces'])} pieces")
+    return problems
+
+
+def _read(out, entry):
+    if entry.get("step"):
+        import Part
+        from ChopperWorkbench.cad import shapes
+        shape = Part.Shape()
+        shape.read(os.path.join(out, entry["step"]))
+        if not shape.Solids or not shape.isValid() or not all(
+                shell.isClosed() for solid in shape.Solids for shell in solid.Shells):
+            raise ValueError(f"{entry['step']} is not a valid closed solid")
+        vertices, _ = shapes.tessellate(shape, 0.02)
+        return Piece(entry, np.asarray(vertices, float), shapes.precise_volume(shape), shape)
+    import trimesh
+    from ChopperWorkbench.core import meshcut
+    mesh = trimesh.load(os.path.join(out, entry["stl"]), force="mesh")
+    if not mesh.is_watertight or mesh.volume <= 0:
+        raise ValueError(f"{entry['stl']} is not a closed, outward mesh")
+    if entry.get("3mf"):
+        (again,) = meshcut.read_3mf(os.path.join(out, entry["3mf"])).values()
+        if abs(again.volume - mesh.volume) > 1e-6 * mesh.volume:
+            raise ValueError(f"{entry['3mf']} holds {again.volume:.7g} mm³, its STL "
+                             f"{mesh.volume:.7g}")
+    return Piece(entry, np.asarray(mesh.vertices, float), float(mesh.volume),
+                 meshcut.to_manifold(mesh))
+
+
+def _common_volume(a, b):
+    low = np.maximum(a.vertices.min(axis=0), b.vertices.min(axis=0))
+    high = np.minimum(a.vertices.max(axis=0), b.vertices.max(axis=0))
+    if np.any(low >= high):
+        return 0.0
+    if hasattr(a.solid, "common") and hasattr(b.solid, "common"):
+        return float(a.solid.common(b.solid).Volume)
+    return float((_manifold(a) ^ _manifold(b)).volume())
+
+
+def _manifold(piece):
+    """A STEP piece beside mesh pieces (a pin of a mesh chop) as a manifold3d solid."""
+    if not hasattr(piece.solid, "common"):
+        return piece.solid
+    from ChopperWorkbench.cad import shapes
+    from ChopperWorkbench.core import meshcut
+    from ChopperWorkbench.core.part import prepare_mesh
+    vertices, faces = shapes.tessellate(piece.solid, 0.02)
+    return meshcut.to_manifold(prepare_mesh(vertices, faces))
+
+
+def _mm(values):
+    return " x ".join(f"{v:.2f}" for v in values) + " mm"
+
+
+def main(argv=None):
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    from ChopperWorkbench.cad.freecad import ensure_freecad
+    ensure_freecad()
+    (out,) = argv if argv is not None else sys.argv[1:]
+    _, problems = check_folder(out)
+    for problem in problems:
+        print(problem)
+    print(f"{out}: {'OK' if not problems else f'{len(problems)} problem(s)'}")
+    return 1 if problems else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
