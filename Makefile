@@ -7,7 +7,7 @@ SYSTEM_PYTHON ?= /usr/bin/python3
 VENV := .venv
 STAMP := $(VENV)/.installed
 
-.PHONY: setup system demo test bench bench-connectors fuzz clean
+.PHONY: setup system demo test bench bench-connectors corpus fuzz clean
 
 setup: system $(STAMP)
 
@@ -41,6 +41,11 @@ bench: setup
 bench-connectors: setup
 	$(VENV)/bin/python bench/connectors.py --out bench
 	$(VENV)/bin/python -m ChopperWorkbench.core.anneal
+
+# Every corpus case with default settings, each output checked by tools/verify.py
+# (bench/corpus.md: case, pieces, connectors, glued sections, verdict, time, peak memory).
+corpus: setup
+	$(VENV)/bin/python bench/corpus.py --out bench
 
 # Hundreds of random CSG solids chopped and checked (tests/test_fuzz.py runs a few in CI);
 # writes fuzz-report.md with the counts tried / chopped / refused / failed.

@@ -1,7 +1,9 @@
 """`chopper chop INPUT --printer XxYxZ --out DIR`: the whole pipeline without a screen.
 
-Exit codes: 0 done; 2 bad input or settings (one line on stderr says what and what to do);
-1 internal failure (the traceback goes to a log file whose path is printed); 130 interrupted."""
+Exit codes: 0 done; 2 bad input or settings (one line on stderr says what and what to do;
+nothing written), or pieces written but some cross-sections too thin for any connector (unless
+--allow-missing-connectors); 1 internal failure (the traceback goes to a log file whose path is
+printed); 130 interrupted."""
 
 import argparse
 import json
@@ -128,8 +130,9 @@ def _parser():
                       help="seed of the connector placement; the same seed gives the same "
                       "connectors (default 0)")
     chop.add_argument("--allow-missing-connectors", action="store_true",
-                      help="write the pieces even when a cross-section component cannot take a "
-                      "connector (it is named in the report); otherwise that exits with 2")
+                      help="exit 0 even when a cross-section component is too thin for any "
+                      "connector (it is glued, and named in the report); otherwise the pieces "
+                      "are written and the run exits with 2")
     chop.add_argument("--weight", action="append", default=[], metavar="NAME=VALUE",
                       type=weight, help="objective weight α (repeatable): part, util, "
                       "connector, fragility, seam, symmetry, structure; 0 switches one off. "
@@ -228,9 +231,9 @@ def chop_command(args, say):
         raise UsageError(f"{error} (see --connector-radius, --min-connector-radius, "
                          "--connector-length, --clearance, --min-wall)") from None
     _check_output(args.input, args.out, args.overwrite)
-    room = dict(joints.search_room(), connectors_required=not args.allow_missing_connectors)
     settings = SearchSettings(printer=args.printer, beam_width=args.beam_width,
-                              plane_spacing=args.plane_spacing, weights=weights, **room,
+                              plane_spacing=args.plane_spacing, weights=weights,
+                              **joints.search_room(),
                               upright=args.upright,
                               normal_count=args.normals, workers=args.workers,
                               density=args.density * 1e-9, youngs_modulus=args.youngs_modulus)
@@ -272,6 +275,18 @@ def chop_command(args, say):
     say(f"{pieces} pieces" + (f" and {pins} dowel pins" if pins else "")
         + f", {connectors} connectors, written to {os.path.abspath(args.out)} in "
         f"{time.perf_counter() - started:.1f} s")
+    glued = sum(len(data["sections_without_connector"]) for data in reports)
+    if glued:
+        what = (f"{glued} cross-section part(s) have no connector and must be glued (listed "
+                f"with the reason in {os.path.join(args.out, 'report.json')}, "
+                "sections_without_connector)")
+        if args.allow_missing_connectors:
+            print(f"chopper: warning: {what}", file=sys.stderr)
+        else:   # the pieces are written, complete: but not the joints that were asked for
+            print(f"chopper: {what}; the pieces are written: pass --allow-missing-connectors "
+                  "to accept glue there, or try a smaller --min-connector-radius or "
+                  "--min-wall, or --connector none", file=sys.stderr)
+            return EXIT_BAD_INPUT
     return EXIT_OK
 
 
@@ -312,16 +327,6 @@ def _chop_model(App, model, args, settings, joints, folder, say, started):
         placed = time.perf_counter()
         chop = document.build(doc, source, plan, settings, args.avoid_faces, args.prefer_faces,
                               layout, joints)
-        missing = layout.missing()
-        for component, reason in missing:
-            print(f"chopper: {'warning: ' if args.allow_missing_connectors else ''}"
-                  f"cut {component.cut + 1}: a section of {component.area:.0f} mm² near "
-                  f"{_point(component.centre)} has no connector: {reason}", file=sys.stderr)
-        if missing and not args.allow_missing_connectors:
-            raise UsageError(f"{len(missing)} cross-section part(s) cannot take a connector "
-                             "(listed above); try a smaller --min-connector-radius or "
-                             "--min-wall, --connector none, or --allow-missing-connectors to "
-                             "write the pieces anyway")
         _check_pieces(chop)
         built = time.perf_counter()
         files = export.write_pieces(chop, folder, mesh_step=args.step)
@@ -402,10 +407,6 @@ def _check_pieces(chop):
     if abs(total - expected) > VOLUME_TOLERANCE * expected:
         raise RuntimeError(f"pieces hold {total:.1f} mm³ but should hold {expected:.1f} mm³ "
                            "(the input's volume with the connectors' pegs and sockets)")
-
-
-def _point(p):
-    return "(" + ", ".join(f"{v:.1f}" for v in p) + ") mm"
 
 
 def _size(printer):

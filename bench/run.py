@@ -48,10 +48,12 @@ def run_case(case, extra, timeout, workdir):
         process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=errors,
                                    text=True)
         timed_out = False
+        tree_mb = 0.0
         while True:  # wait4, not wait: it returns this child's own peak memory
             pid, status, usage = os.wait4(process.pid, os.WNOHANG)
             if pid:
                 break
+            tree_mb = max(tree_mb, tree_pss_mb(process.pid))
             if time.perf_counter() - started > timeout and not timed_out:
                 process.kill()
                 timed_out = True
@@ -62,22 +64,55 @@ def run_case(case, extra, timeout, workdir):
     peer = case.get("pychop3d", {})
     row = {"case": case["file"], "expect": case.get("expect", ""), "wall_s": wall, "out": out,
            "exit": os.waitstatus_to_exitcode(status), "peak_mb": usage.ru_maxrss / 1024,
-           "peer_parts": peer.get("parts"), "peer_wall_s": peer.get("wall_s")}
-    report_path = os.path.join(out, "report.json")
-    if os.path.isfile(report_path):
-        with open(report_path) as f:
-            report = json.load(f)
-        row.update(parts=sum(not p.get("pin") for p in report["pieces"]),
-                   objective=report["objective"]["total"],
-                   triangles=report["search"]["triangles"],
-                   terms=report["objective"],
-                   **{k: report["timings_s"][k] for k in ("search", "cad", "export")})
+           "tree_peak_mb": tree_mb,
+           "peer_parts": peer.get("parts"), "peer_wall_s": peer.get("wall_s"),
+           "traceback": "Traceback" in stderr}
+    reports = solid_reports(out)
+    if reports:
+        row.update(parts=sum(not p.get("pin") for r in reports for p in r["pieces"]),
+                   objective=sum(r["objective"]["total"] for r in reports),
+                   triangles=sum(r["search"]["triangles"] for r in reports),
+                   terms=reports[0]["objective"] if len(reports) == 1 else None,
+                   solids=len(reports),
+                   **{k: sum(r["timings_s"][k] for r in reports)
+                      for k in ("search", "cad", "export")})
         row["result"] = "chopped"
     else:
         lines = [l for l in stderr.strip().splitlines() if l.startswith("chopper:")]
         row["result"] = "timeout" if timed_out else (lines[-1] if lines else
                                                      f"exit {row['exit']}")
     return row
+
+
+def tree_pss_mb(pid):
+    """Memory of a process and all its descendants (the search's worker processes), MB: the sum
+    of their proportional set sizes, so pages shared since the fork count once. Sampled by
+    run_case every 0.2 s; wait4's ru_maxrss is the largest single process only."""
+    total, stack = 0, [pid]
+    while stack:
+        current = stack.pop()
+        try:
+            with open(f"/proc/{current}/smaps_rollup") as f:
+                total += next(int(line.split()[1]) for line in f if line.startswith("Pss:"))
+            for task in os.listdir(f"/proc/{current}/task"):
+                with open(f"/proc/{current}/task/{task}/children") as f:
+                    stack += [int(c) for c in f.read().split()]
+        except (OSError, StopIteration, ValueError):
+            continue            # the process ended meanwhile
+    return total / 1024
+
+
+def solid_reports(out):
+    """The report of each solid chopped into ``out`` (one, or one per folder of an input with
+    several solids); [] when nothing was written."""
+    path = os.path.join(out, "report.json")
+    if not os.path.isfile(path):
+        return []
+    with open(path) as f:
+        report = json.load(f)
+    if "solids" not in report:
+        return [report]
+    return [r for s in report["solids"] for r in solid_reports(os.path.join(out, s["folder"]))]
 
 
 def main():

@@ -80,15 +80,20 @@ def test_glue_only_pieces_hold_exactly_the_input(tmp_path, App):
     assert len(report["pieces"]) >= 2
 
 
-def test_thin_model_without_room_for_connectors_is_refused_with_the_way_out(tmp_path):
+def test_thin_model_is_chopped_glued_and_exits_2_with_the_way_out(tmp_path, App):
+    """6 mm thick: no 2 mm peg has 1.2 mm walls in it. The pieces are written, complete and
+    checked, the sections left for glue are listed, and the run says so in one line, exit 2."""
     case = corpus_case("moon_wrench.stl")
     out = tmp_path / "o"
     code, _, stderr = chopper(case["path"], "--scale", case["scale"], "--printer", "200x200x200",
                               "--out", out)
     assert code == 2
     assert len(stderr.strip().splitlines()) == 1
+    assert "must be glued" in stderr and "the pieces are written" in stderr
     assert "--allow-missing-connectors" in stderr and "--connector none" in stderr
-    assert not out.exists()
+    report = read_back(out, App, (200.0, 200.0, 200.0))
+    assert len(report["pieces"]) >= 2 and report["sections_without_connector"]
+    assert all("too thin" in s["reason"] for s in report["sections_without_connector"])
 
 
 def test_model_that_fits_gives_one_piece_and_no_cuts(tmp_path, App):

@@ -55,13 +55,16 @@ class ConnectorSettings:
     def search_room(self):
         """SearchSettings fields that make the search keep room for the smallest connector:
         its socket's radius, a reach (±length/2 on both sides) past the socket's depth, its
-        wall, and the fragility threshold τ = 1.5 × its diameter (paper §3.2.3)."""
+        wall, and the fragility threshold τ = 1.5 × its diameter (paper §3.2.3). A section
+        without room for it is not refused but costs MISSING_CONNECTOR_COST (objectives.py):
+        cuts that leave every section a connector win, and a model too thin for any still
+        chops, glued there (the command line then exits 2 unless told that is fine)."""
         smallest = min(self.min_radius, self.radius)
         depth = smallest / self.radius * self.full_length + self.depth_clearance
         return {"connector_radius": self.hole_radius(smallest),
                 "connector_length": 2.0 * depth, "min_wall": self.min_wall,
                 "fragility_tau": 3.0 * smallest,
-                "connectors_required": True}
+                "connectors_required": False}
 
     @property
     def full_length(self):

@@ -1,0 +1,96 @@
+"""`make corpus`: every case of ../shared/corpus/cases.json through `chopper chop` with default
+settings (only the case's --scale and --printer), each output checked independently by
+tools/verify.py (valid closed pieces, fit by print_rotation, no overlap, volumes add up).
+
+A case with cross-sections too thin for the smallest connector is chopped all the same, glued
+there, and exits 2 (issue 4: non-zero unless --allow-missing-connectors): its pieces are
+checked like any others and the glued sections counted. `expect: reject` cases must exit 2
+with one line and no traceback. Writes bench/corpus.md and corpus.json.
+
+Usage: python bench/corpus.py [--out DIR] [--only SUBSTRING ...] [--timeout S]"""
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from bench.run import CORPUS, ROOT, run_case, solid_reports  # noqa: E402
+from tools import verify  # noqa: E402
+
+def run(case, timeout, workdir):
+    """The row of one case, run with its --scale and --printer only."""
+    row = run_case(case, [], timeout, workdir)
+    out = row.pop("out")
+    reports = solid_reports(out)
+    if reports:     # exit 0, or exit 2 with pieces glued where no connector fits
+        _, row["problems"] = verify.check_folder(out)
+        row.update(pieces=sum(not p.get("pin") for r in reports for p in r["pieces"]),
+                   pins=sum(bool(p.get("pin")) for r in reports for p in r["pieces"]),
+                   connectors=sum(len(r["connectors"]) for r in reports),
+                   glued=sum(len(r["sections_without_connector"]) for r in reports))
+    row["verdict"] = verdict(case, row)
+    return row
+
+
+def verdict(case, row):
+    expect = case.get("expect", "chop")
+    one_line = row["exit"] == 2 and not row["traceback"]
+    if "problems" in row:
+        checked = "checks pass" if not row["problems"] else f"{len(row['problems'])} checks fail"
+        if expect == "reject":
+            return f"chopped, but expected a refusal ({checked})"
+        return checked
+    if expect in ("reject", "either") and one_line:
+        return "refused with one line, as expected"
+    return "FAILED: " + ("refused" if one_line else row["result"])[:60]
+
+
+def write(rows, folder):
+    os.makedirs(folder, exist_ok=True)
+    with open(os.path.join(folder, "corpus.json"), "w") as f:
+        json.dump(rows, f, indent=1)
+    with open(os.path.join(folder, "corpus.md"), "w") as f:
+        f.write("| case | expect | scale | printer mm | exit | pieces (solids) | pins | "
+                "connectors | glued sections | verdict | wall s | peak MB |\n"
+                + "|---" * 12 + "|\n")
+        for r in rows:
+            solids = f" ({r['solids']})" if r.get("solids", 1) > 1 else ""
+            result = "" if "problems" in r else f": {r['result'][:90]}"
+            f.write(f"| {r['case']} | {r['expect']} | {r['scale']:g} | {r['printer']} | "
+                    f"{r['exit']}{result} | {r.get('pieces', '–')}{solids} | "
+                    f"{r.get('pins', '–')} | {r.get('connectors', '–')} | "
+                    f"{r.get('glued', '–')} | {r['verdict']} | {r['wall_s']:.1f} | "
+                    f"{r.get('tree_peak_mb', r['peak_mb']):.0f} |\n")
+        problems = [(r["case"], p) for r in rows for p in r.get("problems", [])]
+        if problems:
+            f.write("\nProblems found by tools/verify.py:\n\n"
+                    + "".join(f"- {case}: {p}\n" for case, p in problems))
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--out", default=os.path.join(ROOT, "bench"))
+    parser.add_argument("--only", nargs="*", default=[])
+    parser.add_argument("--timeout", type=float, default=1500)
+    args = parser.parse_args()
+    from ChopperWorkbench.cad.freecad import ensure_freecad
+    ensure_freecad()
+    with open(os.path.join(CORPUS, "cases.json")) as f:
+        cases = [c for c in json.load(f)["cases"]
+                 if not args.only or any(s in c["file"] for s in args.only)]
+    rows = []
+    with tempfile.TemporaryDirectory() as workdir:
+        for case in cases:
+            row = run(case, args.timeout, workdir)
+            row.update(case=os.path.basename(case["file"]), scale=case["scale"],
+                       printer="x".join(f"{v:g}" for v in case["printer_mm"]))
+            rows.append(row)
+            print(json.dumps({k: v for k, v in row.items() if k != "terms"}), flush=True)
+            write(rows, args.out)
+    print(f"written to {args.out}/corpus.md, corpus.json")
+
+
+if __name__ == "__main__":
+    main()
