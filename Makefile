@@ -7,7 +7,7 @@ SYSTEM_PYTHON ?= /usr/bin/python3
 VENV := .venv
 STAMP := $(VENV)/.installed
 
-.PHONY: setup system demo test bench bench-connectors corpus fuzz clean
+.PHONY: setup system demo test bench bench-connectors bench-limits corpus fuzz clean
 
 setup: system $(STAMP)
 
@@ -41,6 +41,10 @@ bench: setup
 bench-connectors: setup
 	$(VENV)/bin/python bench/connectors.py --out bench
 	$(VENV)/bin/python -m ChopperWorkbench.core.anneal
+
+# Time and peak memory (all processes) for a 278,656-triangle mesh and a 996-face STEP solid.
+bench-limits: setup
+	$(VENV)/bin/python bench/limits.py --out bench
 
 # Every corpus case with default settings, each output checked by tools/verify.py
 # (bench/corpus.md: case, pieces, connectors, glued sections, verdict, time, peak memory).

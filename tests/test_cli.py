@@ -30,43 +30,18 @@ def read_back(out, App, printer):
     return report
 
 
-@pytest.mark.parametrize("name", ["trimesh_featuretype.step", "Bunny-LowPoly.stl",
-                                  "moon_wrench.stl"])
-def test_corpus_case_chops_into_fitting_valid_pieces(name, tmp_path, App):
-    case = corpus_case(name)
-    printer = tuple(float(v) for v in case["printer_mm"])
+def test_allowed_missing_connectors_exit_0_with_one_warning(tmp_path, App):
+    """The corpus runs (test_corpus.py) use defaults; this is the flag that accepts glue."""
+    case = corpus_case("moon_wrench.stl")
     out = tmp_path / "out"
-    thin = name == "moon_wrench.stl"       # 6 mm thick: no 2 mm peg has 1.2 mm walls in it
     code, stdout, stderr = chopper(case["path"], "--scale", case["scale"], "--printer",
-                                   "x".join(f"{v:g}" for v in printer), "--out", out,
-                                   *(["--allow-missing-connectors"] if thin else []))
+                                   "200x200x200", "--out", out, "--allow-missing-connectors")
     assert code == 0, stderr
-    assert "step 1:" in stdout
-    report = read_back(out, App, printer)
-    assert len(report["pieces"]) >= 2
-    # every cross-section component has a connector, or is named with the reason it has none
-    joined = {c["component"] for c in report["connectors"]}
-    unexplained = [s for k, s in enumerate(report["sections"]) if k not in joined
-                   and not s["reason"]]
-    assert not unexplained
-    if thin:
-        assert report["sections_without_connector"]
-        assert all("too thin" in s["reason"] for s in report["sections_without_connector"])
-    else:
-        assert report["connectors"] and not report["sections_without_connector"]
-    # the document reopens with working proxies and the same pieces
-    doc = App.openDocument(str(out / report["document"]))
-    try:
-        kind = "Mesh" if name.endswith(".stl") else "Part"
-        pieces = [o for o in doc.Objects if o.TypeId == f"{kind}::FeaturePython"
-                  and type(o.Proxy).__name__ in ("Piece", "MeshPiece")]
-        assert len(pieces) == len(report["pieces"])
-        for piece in pieces:
-            piece.touch()
-        doc.recompute()
-        assert all(p.FitsPrinter and "Invalid" not in p.State for p in pieces)
-    finally:
-        App.closeDocument(doc.Name)
+    assert "step 1:" in stdout                   # one progress line per beam step
+    (line,) = stderr.strip().splitlines()
+    assert line.startswith("chopper: warning: ") and "must be glued" in line
+    report = read_back(out, App, (200.0, 200.0, 200.0))
+    assert report["sections_without_connector"]
 
 
 def test_glue_only_pieces_hold_exactly_the_input(tmp_path, App):

@@ -444,7 +444,9 @@ def solids_report(model, input_path, printer, reports, seconds):
                         "connectors": len(data["connectors"]),
                         "sections_without_connector": len(data["sections_without_connector"])}
                        for number, (folder, data) in enumerate(reports, 1)],
-            "timings_s": {"total": seconds}}
+            "timings_s": {**{stage: sum(data["timings_s"][stage] for _, data in reports)
+                             for stage in ("search", "connectors", "cad", "export")},
+                          "total": seconds}}
 
 
 def piece_valid(piece):
