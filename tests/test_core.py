@@ -135,3 +135,40 @@ def test_core_never_imports_freecad():
     code = ("import sys, ChopperWorkbench.core.search, ChopperWorkbench.core.objectives;"
             "assert 'FreeCAD' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+@pytest.mark.parametrize("model", ["dumbbell", "cow-like"])
+def test_lazy_sections_give_the_same_plan_as_measuring_every_normal(model, monkeypatch):
+    """The search measures cross-sections only for normals whose lower bound can still reach the
+    beam; with the workers measuring every normal in full, the plan is the same."""
+    from ChopperWorkbench.core import search as search_module
+    from ChopperWorkbench.core.connectors import ConnectorSettings
+    from ChopperWorkbench.core.objectives import default_weights
+    if model == "dumbbell":    # a neck too thin for a connector beside two thick ends
+        parts = [trimesh.creation.box((150, 80, 80)), trimesh.creation.cylinder(6, 200),
+                 trimesh.creation.box((150, 80, 80))]
+        parts[0].apply_translation((0, 0, -170))
+        parts[2].apply_translation((0, 0, 170))
+        mesh = trimesh.boolean.union(parts, engine="manifold")
+    else:
+        mesh = trimesh.creation.capsule(450, 60, count=[24, 24])
+        mesh.apply_transform(trimesh.transformations.rotation_matrix(0.4, (1, 1, 0)))
+    mesh = prepare_mesh(mesh.vertices, mesh.faces)
+    settings = SearchSettings(printer=(200, 200, 200), beam_width=3, plane_spacing=10,
+                              normal_count=25, workers=1, weights=default_weights(True),
+                              **ConnectorSettings(radius=5, min_radius=5).search_room())
+    full, calls = search_module.evaluate_normal, []
+
+    def counted(part, normal, problem, sections=True):
+        calls.append(sections)
+        return full(part, normal, problem, sections)
+
+    monkeypatch.setattr(search_module, "evaluate_normal", counted)
+    lazy = search(mesh, settings)
+    if model == "cow-like":      # every section takes connectors: the bounds are tight
+        assert calls.count(True) < 0.5 * calls.count(False)     # most normals never measured
+    monkeypatch.setattr(search_module, "evaluate_normal",
+                        lambda part, normal, problem, sections=True: full(part, normal, problem))
+    eager = search(mesh, settings)
+    assert lazy.to_dict() == eager.to_dict()
+    assert len(lazy.cuts) >= 2

@@ -357,10 +357,11 @@ def _fragile(part, normal, offsets, settings):
     return fragile
 
 
-def evaluate_normal(part, normal, settings):
+def evaluate_normal(part, normal, settings, sections=True):
     """Measure every cut of ``part`` along ``normal``. ``settings`` is the search's Problem
-    (spacing, printer, and the fields the enabled objectives need). Returns a CandidateBatch, or
-    None when no plane along this normal passes through the part."""
+    (spacing, printer, and the fields the enabled objectives need). ``sections`` False skips the
+    cross-section samples (the costly part: the objectives then give lower bounds). Returns a
+    CandidateBatch, or None when no plane along this normal passes through the part."""
     mesh = part.arrays()
     vertices = mesh.vertices
     normal = np.asarray(normal, float)
@@ -377,7 +378,7 @@ def evaluate_normal(part, normal, settings):
     best_frame = thetas.argmin(axis=-1)
     theta = np.take_along_axis(thetas, best_frame[..., None], -1)[..., 0]
     batch = CandidateBatch(normal, offsets, volume, theta, best_frame, frames, seam, segments)
-    if settings.needs_sections:
+    if sections and settings.needs_sections:
         batch.sections = _sections(part, normal, offsets, segments, settings)
     if settings.needs_fragility:
         batch.fragile = _fragile(part, normal, offsets, settings)

@@ -57,6 +57,10 @@ class Batch:
 
 class Objective:
     name = ""
+    # True when ``batch`` needs the cross-section samples (CandidateBatch.sections). Without them
+    # it must return a lower bound of its value: the search ranks candidates by the cheap lower
+    # bound and measures sections only for those that can still reach the beam.
+    uses_sections = False
 
     def batch(self, problem, b):
         raise NotImplementedError
@@ -137,10 +141,13 @@ class Symmetry(Objective):
 class Structure(Objective):
     """f_structure = Σ_C (1/A_C) ∫_C (α_t T_t + α_s T_s) dA   (eq. 5)."""
     name = "structure"
+    uses_sections = True
 
     def batch(self, problem, b):
         from .structure import structure_objective
         sections = b.cuts.sections
+        if sections is None:    # lower bound: the new section adds a non-negative term
+            return np.full(b.m, b.tree.state.structure_sum)
         position = _positions(sections.index, b.rows)
         keep = position >= 0
         new = structure_objective(problem.stress, b.cuts.normal, sections.points[keep],
@@ -157,13 +164,28 @@ class Connector(Objective):
     connector sites grown by the connector radius. Sites of earlier cuts that the new plane
     passes within a connector radius and a wall of are lost, and their components split by it."""
     name = "connector"
+    uses_sections = True
 
     def batch(self, problem, b):
-        sections, radius = b.cuts.sections, problem.connector_radius
+        """Without the batch's sections: a lower bound, from the earlier components alone."""
+        radius = problem.connector_radius
         clear = radius + problem.min_wall     # a site this near the new plane loses its wall
         offsets = b.cuts.offsets[b.rows]
         normal = b.cuts.normal
         worst = np.full(b.m, b.tree.state.connector_worst_outside(b.target, b.tree))
+        # Earlier components on the part's boundary: thinned and split by the new plane.
+        for record in b.tree.state.records_on(b.tree.parts[b.target]):
+            h = record.points @ normal
+            for row, d in enumerate(offsets):
+                for side in (h < d, h >= d):
+                    if side.any():
+                        keep = record.feasible & side & (np.abs(h - d) >= clear)
+                        worst[row] = max(worst[row], component_ratio(
+                            record.points[side], keep[side], record.cell_area, radius,
+                            record.normal))
+        sections = b.cuts.sections
+        if sections is None:
+            return _connector_value(problem, worst)
         # The new cut's own components: labels are unique across the batch's planes.
         position = _positions(sections.index, b.rows)
         mine = position >= 0
@@ -177,16 +199,6 @@ class Connector(Objective):
             ratio = component_ratio(points[start:end], feasible[start:end], sections.cell_area,
                                     radius, normal)
             worst[rows[k]] = max(worst[rows[k]], ratio)
-        # Earlier components on the part's boundary: thinned and split by the new plane.
-        for record in b.tree.state.records_on(b.tree.parts[b.target]):
-            h = record.points @ normal
-            for row, d in enumerate(offsets):
-                for side in (h < d, h >= d):
-                    if side.any():
-                        keep = record.feasible & side & (np.abs(h - d) >= clear)
-                        worst[row] = max(worst[row], component_ratio(
-                            record.points[side], keep[side], record.cell_area, radius,
-                            record.normal))
         worst[sections.missed[b.rows]] = np.inf    # a component too thin to sample
         return _connector_value(problem, worst)
 

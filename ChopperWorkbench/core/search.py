@@ -1,5 +1,6 @@
 """Beam search over BSP trees of planar cuts (paper §3.1, Algorithm 1)."""
 
+import heapq
 import os
 import time
 from dataclasses import dataclass, field, replace
@@ -111,9 +112,9 @@ def search(mesh, settings, progress=None, should_stop=None):
         if should_stop and should_stop():
             raise Cancelled("search cancelled")
         jobs = [(tree, tree.largest_leaf()) for tree in beam if not tree.done]
-        children, rejections = [], {}
+        children, rejections, measured = [], {}, {}
         for (tree, target), scored in zip(jobs, evaluator.score(jobs)):
-            grown, count = _grow(tree, target, scored, problem, rejections)
+            grown, count = _grow(tree, target, scored, problem, rejections, measured)
             children += grown
             evaluated += count
         finished = [tree for tree in beam if tree.done]
@@ -177,33 +178,62 @@ def score_batch(problem, tree, target, batch):
     return total, {name: int(np.isinf(v).sum()) for name, v in values.items()}
 
 
-def _grow(tree, target, scored, problem, rejections):
+def _grow(tree, target, scored, problem, rejections, measured):
     """The best, mutually different trees made by cutting the tree's part ``target`` once, from
     its scored candidates [(total, counts)] per normal. Returns ([Tree], number of candidates
-    evaluated); adds to ``rejections`` how many candidates each objective rejected."""
+    evaluated); adds to ``rejections`` how many candidates each objective rejected.
+
+    When an objective needs the cross-section samples (connector feasibility, structure), the
+    workers skip them and ``total`` is a lower bound. Candidates are then taken in the order of
+    their exact scores by measuring a normal's sections only when its best lower bound comes
+    before the best exact score known: the same trees as measuring every normal, at the cost of
+    the few normals that can reach the beam. ``measured``: {(part id, normal index): batch} of
+    this beam step, shared by the trees cutting the same part."""
     part = tree.parts[target]
     normals = normals_for(problem, part)
-    totals = [t for t, _ in scored]
+    bounds = [t for t, _ in scored]
     for _, counts in scored:
         for name, count in counts.items():
             rejections[name] = rejections.get(name, 0) + count
-    if not any(len(t) for t in totals):
+    if not any(len(t) for t in bounds):
         return [], 0
-    which = np.concatenate([np.full(len(t), k) for k, t in enumerate(totals)])
-    offset_index = np.concatenate([np.arange(len(t)) for t in totals])
-    total = np.concatenate(totals)
-    order = np.argsort(total, kind="stable")
-
+    which = np.concatenate([np.full(len(t), k) for k, t in enumerate(bounds)])
+    offset_index = np.concatenate([np.arange(len(t)) for t in bounds])
+    bound = np.concatenate(bounds)
+    order = [k for k in np.argsort(bound, kind="stable") if np.isfinite(bound[k])]
+    lazy = problem.needs_sections
+    exact, known = [], set()     # heap of (total, normal, offset); normals with exact totals
+    if not lazy:
+        exact = [(bound[k], which[k], offset_index[k]) for k in order]
+        heapq.heapify(exact)
+        order = []
     samples = _samples(part.mesh.vertices)
     threshold = problem.settings.diversity * float(np.linalg.norm(problem.printer))
-    kept_values, grown, batches = [], [], {}
-    for k in order:
-        if not np.isfinite(total[k]) or len(grown) >= problem.settings.beam_width:
+    kept_values, grown = [], []
+    position = 0
+    while len(grown) < problem.settings.beam_width:
+        # Measure normals while a lower bound comes before the best exact score known.
+        while position < len(order):
+            k = order[position]
+            if which[k] in known:
+                position += 1
+                continue
+            if exact and exact[0] < (bound[k], which[k], offset_index[k]):
+                break
+            batch = _measured(measured, part, which[k], normals[which[k]], problem)
+            totals, counts = score_batch(problem, tree, target, batch)
+            for objective in problem.objectives:
+                if objective.uses_sections:
+                    rejections[objective.name] = (rejections.get(objective.name, 0)
+                                                  + counts.get(objective.name, 0))
+            for j in np.flatnonzero(np.isfinite(totals)):
+                heapq.heappush(exact, (totals[j], which[k], j))
+            known.add(which[k])
+            position += 1
+        if not exact:
             break
-        if which[k] not in batches:  # the workers keep only scores: measure this normal again
-            batches[which[k]] = evaluate_normal(part, normals[which[k]], problem)
-        batch = batches[which[k]]
-        j = offset_index[k]
+        _, k, j = heapq.heappop(exact)
+        batch = _measured(measured, part, k, normals[k], problem)
         values = samples @ batch.normal - batch.offsets[j]
         if any(_rms_apart(values, v) < threshold for v in kept_values):
             continue
@@ -212,7 +242,15 @@ def _grow(tree, target, scored, problem, rejections):
             continue
         kept_values.append(values)
         grown.append(child)
-    return grown, len(total)
+    return grown, len(bound)
+
+
+def _measured(measured, part, k, normal, problem):
+    """The full measurement (with sections) of ``part`` along its normal k, once per step."""
+    key = (id(part), int(k))
+    if key not in measured:
+        measured[key] = evaluate_normal(part, normal, problem)
+    return measured[key]
 
 
 def _cut(tree, target, batch, j, problem):
@@ -344,7 +382,7 @@ def _score_task(index):
     members, k = tasks[index]
     tree, target = jobs[members[0]]
     part = tree.parts[target]
-    batch = evaluate_normal(part, normals_for(problem, part)[k], problem)
+    batch = evaluate_normal(part, normals_for(problem, part)[k], problem, sections=False)
     return [score_batch(problem, *jobs[m], batch) for m in members]
 
 
