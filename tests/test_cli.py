@@ -71,6 +71,26 @@ def test_thin_model_is_chopped_glued_and_exits_2_with_the_way_out(tmp_path, App)
     assert all("too thin" in s["reason"] for s in report["sections_without_connector"])
 
 
+@pytest.mark.parametrize("suffix", [".step", ".stl"])
+def test_dowel_pins_are_written_where_they_go(suffix, tmp_path, App):
+    """Regression: FreeCAD 0.20's Import.export dropped the pins' placement, so every pin's STEP
+    stood at the origin (tools/verify.py checks each pin's centre against its connector)."""
+    import Part
+    import trimesh
+    path = tmp_path / f"bar{suffix}"
+    if suffix == ".step":
+        Part.makeBox(380, 60, 60).exportStep(str(path))
+    else:
+        trimesh.creation.box((380, 60, 60)).export(str(path))
+    out = tmp_path / "out"
+    code, _, stderr = chopper(path, "--printer", "200x200x200", "--out", out, "--connector",
+                              "dowel", "--beam-width", "1", "--plane-spacing", "20", "--quiet")
+    assert code == 0, stderr
+    report = read_back(out, App, (200.0, 200.0, 200.0))
+    pins = [p for p in report["pieces"] if p.get("pin")]
+    assert len(pins) >= 2 and all(p["step"] for p in pins)
+
+
 def test_model_that_fits_gives_one_piece_and_no_cuts(tmp_path, App):
     case = corpus_case("moon_wrench.stl")
     code, _, stderr = chopper(case["path"], "--printer", "300x300x300", "--out", tmp_path / "o",

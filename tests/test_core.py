@@ -157,16 +157,18 @@ def test_lazy_sections_give_the_same_plan_as_measuring_every_normal(model, monke
     settings = SearchSettings(printer=(200, 200, 200), beam_width=3, plane_spacing=10,
                               normal_count=25, workers=1, weights=default_weights(True),
                               **ConnectorSettings(radius=5, min_radius=5).search_room())
-    full, calls = search_module.evaluate_normal, []
+    from ChopperWorkbench.core.candidates import CandidateBatch
+    row, rows, seen = CandidateBatch.row, [], []
 
-    def counted(part, normal, problem, sections=True):
-        calls.append(sections)
-        return full(part, normal, problem, sections)
+    def counted(batch, j, part, problem):
+        rows.append(j)
+        return row(batch, j, part, problem)
 
-    monkeypatch.setattr(search_module, "evaluate_normal", counted)
-    lazy = search(mesh, settings)
+    monkeypatch.setattr(CandidateBatch, "row", counted)
+    lazy = search(mesh, settings, progress=lambda p: seen.append(p.candidates))
     if model == "cow-like":      # every section takes connectors: the bounds are tight
-        assert calls.count(True) < 0.5 * calls.count(False)     # most normals never measured
+        assert len(rows) < 0.05 * seen[-1]      # few candidates measured with their sections
+    full = search_module.evaluate_normal
     monkeypatch.setattr(search_module, "evaluate_normal",
                         lambda part, normal, problem, sections=True: full(part, normal, problem))
     eager = search(mesh, settings)

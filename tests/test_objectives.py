@@ -193,3 +193,26 @@ def test_fragility_marks_planes_within_tau_of_a_face_behind_material():
     inner = np.abs(along.offsets) <= 50 - problem.fragility_tau
     assert not along.fragile[inner].any()
     assert along.fragile[~inner].all()     # within τ of the end faces: a thin end plate
+
+
+def test_split_ratio_bounds_never_exceed_the_exact_ratios():
+    """The cheap bound the search ranks by stays below what the sections then measure."""
+    from ChopperWorkbench.core.search import _record
+    rng = np.random.default_rng(3)
+    normal = np.array([0.0, 0.0, 1.0])
+    for trial in range(20):
+        points = np.column_stack([rng.uniform(0, 60, 400), np.zeros(400), rng.uniform(0, 40, 400)])
+        feasible = rng.random(400) < rng.uniform(0.05, 0.9)
+        record = _record(np.array([0.0, 1.0, 0.0]), points, feasible, 4.0, 3.0)
+        offsets = np.sort(rng.uniform(-5, 45, 30))
+        clear = 4.2
+        bounds = objectives._split_ratio_bounds(record, normal, offsets, clear)
+        h = points @ normal
+        for row, d in enumerate(offsets):
+            exact = 0.0
+            for side in (h < d, h >= d):
+                if side.any():
+                    keep = feasible & side & (np.abs(h - d) >= clear)
+                    exact = max(exact, objectives.component_ratio(points[side], keep[side], 4.0,
+                                                                  3.0, record.normal))
+            assert bounds[row] <= exact * (1 + 1e-12), (trial, row, bounds[row], exact)

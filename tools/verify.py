@@ -64,6 +64,16 @@ def check_solid(out, report):
         if np.any(extents > printer + FIT_MM):
             problems.append(f"{piece.name} is {_mm(extents)} in its print rotation: it does "
                             f"not fit the {_mm(printer)} printer")
+    by_name = {p.name: p for p in pieces}
+    for c in report["connectors"]:      # a dowel pin stands centred on its connector's place
+        pin = by_name.get(c.get("pin"))
+        if pin is not None and pin.entry.get("step"):
+            solids = pin.solid.Solids
+            centre = sum(np.array(x.CenterOfMass) * x.Volume for x in solids) / sum(
+                x.Volume for x in solids)
+            if np.linalg.norm(centre - np.array(c["position_mm"])) > 0.01:
+                problems.append(f"{pin.name} is centred at {_mm(centre)}, not at its "
+                                f"connector's position {_mm(c['position_mm'])}")
     volume = report["input"]["volume_mm3"]
     for a, b in itertools.combinations(pieces, 2):
         common = _common_volume(a, b)

@@ -281,9 +281,9 @@ def _write_solid(piece, paths, matrix):
         shape = shape.copy()
         shape.transformShape(shapes.to_matrix(matrix[:3, :3], matrix[:3, 3]))
     if "step" in paths:
-        if matrix is None:
+        if matrix is None and piece.Placement.isIdentity():
             Import.export([piece], paths["step"])   # keeps the piece's name and colour
-        else:
+        else:   # FreeCAD 0.20's Import.export drops an object's Placement (a dowel pin's)
             shape.exportStep(paths["step"])
     if "stl" in paths or "3mf" in paths:
         mesh = MeshPart.meshFromShape(Shape=shape, LinearDeflection=STL_DEFLECTION_MM,

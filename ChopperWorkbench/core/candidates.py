@@ -47,6 +47,21 @@ class CandidateBatch:
     def __len__(self):
         return len(self.offsets)
 
+    def row(self, j, part, settings):
+        """Candidate j alone as a batch of one, with its cross-section samples: what the search
+        measures for the few candidates that can reach the beam. Each plane's samples depend on
+        that plane only, so they are those the whole batch would give it."""
+        keep = self.seams.index == j
+        seams = Seams(np.zeros(int(keep.sum()), int), self.seams.start[keep],
+                      self.seams.end[keep], self.seams.start_edge[keep], self.seams.end_edge[keep])
+        one = CandidateBatch(self.normal, self.offsets[j:j + 1], self.volume[:, j:j + 1],
+                             self.theta[:, j:j + 1], self.frame[:, j:j + 1], self.frames,
+                             self.seam[j:j + 1], seams, None,
+                             None if self.fragile is None else self.fragile[j:j + 1])
+        if settings.needs_sections:
+            one.sections = _sections(part, self.normal, one.offsets, seams, settings)
+        return one
+
 
 def offsets_along(heights, spacing):
     """Offsets at ``spacing`` strictly inside the range of heights, centred in it so that the cuts

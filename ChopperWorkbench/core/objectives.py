@@ -173,8 +173,12 @@ class Connector(Objective):
         offsets = b.cuts.offsets[b.rows]
         normal = b.cuts.normal
         worst = np.full(b.m, b.tree.state.connector_worst_outside(b.target, b.tree))
+        sections = b.cuts.sections
         # Earlier components on the part's boundary: thinned and split by the new plane.
         for record in b.tree.state.records_on(b.tree.parts[b.target]):
+            if sections is None:
+                worst = np.maximum(worst, _split_ratio_bounds(record, normal, offsets, clear))
+                continue
             h = record.points @ normal
             for row, d in enumerate(offsets):
                 for side in (h < d, h >= d):
@@ -183,7 +187,6 @@ class Connector(Objective):
                         worst[row] = max(worst[row], component_ratio(
                             record.points[side], keep[side], record.cell_area, radius,
                             record.normal))
-        sections = b.cuts.sections
         if sections is None:
             return _connector_value(problem, worst)
         # The new cut's own components: labels are unique across the batch's planes.
@@ -205,6 +208,26 @@ class Connector(Objective):
     def tree(self, problem, tree):
         return float(_connector_value(problem, np.array([
             tree.state.connector_worst_outside(None, tree)]))[0])
+
+
+def _split_ratio_bounds(record, normal, offsets, clear):
+    """(m,) lower bounds of the worst A/a of an earlier component split by planes n·x = offsets
+    (the exact values: Connector.batch with sections). Each side's area is exact, by counting;
+    its grown hull is at most the whole component's, which is measured once per record. A side
+    with no site left is ∞: sites are counted with a little slack, so never wrongly."""
+    heights = record.points @ normal
+    h, sites = np.sort(heights), np.sort(heights[record.feasible])
+    below = np.searchsorted(h, offsets, side="left")         # h < d, as in the exact count
+    slack = 1e-9 * (1.0 + np.abs(offsets) + clear)
+    sites_below = np.searchsorted(sites, offsets - clear + slack, side="right")
+    sites_above = len(sites) - np.searchsorted(sites, offsets + clear - slack, side="left")
+    full = record.grown_area()
+    worst = np.zeros(len(offsets))
+    for count, left in ((below, sites_below), (len(h) - below, sites_above)):
+        ratio = np.where(left > 0, count * record.cell_area / full if full > 0 else np.inf,
+                         np.inf)
+        worst = np.maximum(worst, np.where(count > 0, ratio, 0.0))
+    return worst
 
 
 def _connector_value(problem, worst):

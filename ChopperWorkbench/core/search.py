@@ -31,9 +31,19 @@ class Record:
     feasible: np.ndarray    # (K,) still a valid connector site
     cell_area: float        # mm² per sample
     ratio: float            # A_G / a_G
+    radius: float           # connector radius the ratio was measured with
 
     def centre(self):
         return self.points.mean(axis=0)
+
+    def grown_area(self):
+        """a_G of the whole component: its feasible sites' hull grown by the connector radius
+        (made once; it bounds the a_G of any part of it)."""
+        if not hasattr(self, "_grown_area"):
+            self._grown_area = (objectives.grown_hull_area(self.points[self.feasible],
+                                                           self.radius, self.normal)
+                                if self.feasible.any() else 0.0)
+        return self._grown_area
 
 
 @dataclass
@@ -185,10 +195,10 @@ def _grow(tree, target, scored, problem, rejections, measured):
 
     When an objective needs the cross-section samples (connector feasibility, structure), the
     workers skip them and ``total`` is a lower bound. Candidates are then taken in the order of
-    their exact scores by measuring a normal's sections only when its best lower bound comes
-    before the best exact score known: the same trees as measuring every normal, at the cost of
-    the few normals that can reach the beam. ``measured``: {(part id, normal index): batch} of
-    this beam step, shared by the trees cutting the same part."""
+    their exact scores, measuring a candidate's section only when its lower bound comes before
+    the best exact score known: the same trees as measuring every candidate, at the cost of the
+    few that can reach the beam. ``measured``: this beam step's measurements, shared by the
+    trees cutting the same part."""
     part = tree.parts[target]
     normals = normals_for(problem, part)
     bounds = [t for t, _ in scored]
@@ -200,44 +210,38 @@ def _grow(tree, target, scored, problem, rejections, measured):
     which = np.concatenate([np.full(len(t), k) for k, t in enumerate(bounds)])
     offset_index = np.concatenate([np.arange(len(t)) for t in bounds])
     bound = np.concatenate(bounds)
-    order = [k for k in np.argsort(bound, kind="stable") if np.isfinite(bound[k])]
-    lazy = problem.needs_sections
-    exact, known = [], set()     # heap of (total, normal, offset); normals with exact totals
-    if not lazy:
-        exact = [(bound[k], which[k], offset_index[k]) for k in order]
-        heapq.heapify(exact)
-        order = []
+    order = [c for c in np.argsort(bound, kind="stable") if np.isfinite(bound[c])]
+    exact = []         # heap of (exact total, normal, offset)
     samples = _samples(part.mesh.vertices)
     threshold = problem.settings.diversity * float(np.linalg.norm(problem.printer))
     kept_values, grown = [], []
     position = 0
     while len(grown) < problem.settings.beam_width:
-        # Measure normals while a lower bound comes before the best exact score known.
+        # Measure candidates while a lower bound comes before the best exact score known.
         while position < len(order):
-            k = order[position]
-            if which[k] in known:
-                position += 1
-                continue
-            if exact and exact[0] < (bound[k], which[k], offset_index[k]):
+            c = order[position]
+            key = (bound[c], which[c], offset_index[c])
+            if exact and exact[0] < key:
                 break
-            batch = _measured(measured, part, which[k], normals[which[k]], problem)
-            totals, counts = score_batch(problem, tree, target, batch)
-            for objective in problem.objectives:
-                if objective.uses_sections:
-                    rejections[objective.name] = (rejections.get(objective.name, 0)
-                                                  + counts.get(objective.name, 0))
-            for j in np.flatnonzero(np.isfinite(totals)):
-                heapq.heappush(exact, (totals[j], which[k], j))
-            known.add(which[k])
+            total = key[0]
+            if problem.needs_sections:
+                one = _measured(measured, part, which[c], offset_index[c], normals, problem)
+                totals, counts = score_batch(problem, tree, target, one)
+                total = totals[0]
+                for objective in problem.objectives:
+                    if objective.uses_sections and counts.get(objective.name):
+                        rejections[objective.name] = rejections.get(objective.name, 0) + 1
+            if np.isfinite(total):
+                heapq.heappush(exact, (total, *key[1:]))
             position += 1
         if not exact:
             break
         _, k, j = heapq.heappop(exact)
-        batch = _measured(measured, part, k, normals[k], problem)
-        values = samples @ batch.normal - batch.offsets[j]
+        one = _measured(measured, part, k, j, normals, problem)
+        values = samples @ one.normal - one.offsets[0]
         if any(_rms_apart(values, v) < threshold for v in kept_values):
             continue
-        child = _cut(tree, target, batch, j, problem)
+        child = _cut(tree, target, one, 0, problem)
         if child is None:
             continue
         kept_values.append(values)
@@ -245,11 +249,15 @@ def _grow(tree, target, scored, problem, rejections, measured):
     return grown, len(bound)
 
 
-def _measured(measured, part, k, normal, problem):
-    """The full measurement (with sections) of ``part`` along its normal k, once per step."""
-    key = (id(part), int(k))
+def _measured(measured, part, k, j, normals, problem):
+    """Candidate j of ``part``'s normal k as a batch of one, with its section, made once per
+    step (the workers keep only scores: the normal is measured again here, without sections)."""
+    key = (id(part), int(k), int(j))
     if key not in measured:
-        measured[key] = evaluate_normal(part, normal, problem)
+        whole = (id(part), int(k))
+        if whole not in measured:
+            measured[whole] = evaluate_normal(part, normals[k], problem, sections=False)
+        measured[key] = measured[whole].row(int(j), part, problem)
     return measured[key]
 
 
@@ -318,7 +326,7 @@ def _next_records(tree, target, batch, j, problem):
 
 def _record(normal, points, feasible, cell_area, radius):
     ratio = objectives.component_ratio(points, feasible, cell_area, radius, normal)
-    return Record(np.asarray(normal, float), points, feasible, cell_area, ratio)
+    return Record(np.asarray(normal, float), points, feasible, cell_area, ratio, radius)
 
 
 class _Evaluator:
