@@ -245,3 +245,62 @@ def test_a_document_object_of_several_solids_is_refused_not_merged(doc, App):
         with pytest.raises(shapes.ShapeError, match=f"holds 2 separate solids.*{how}"):
             document.ChopJob(source)
     assert len(doc.Objects) == 2
+
+
+def test_a_sphere_patch_cut_by_planes_is_measured_by_its_real_extent(App):
+    """Regression (make fuzz): OCC's optimal box bounds a face by its trimmed parameter range, so
+    this piece (a turned, pocketed ball cut by three planes) was bounded as 236 mm of sphere
+    where it is 114 mm, and a piece that fits was called too big."""
+    import sys
+    sys.path.insert(0, os.path.dirname(__file__))
+    from test_fuzz import build
+    from ChopperWorkbench.cad import shapes
+    ball = build("turn(minus(ball(171, (0, 0, 0)), cyl(62.1, 69.9, (-11.5, -63.2, -85.1), 'y')), "
+                 "(-1, 1, 2), 19)")
+    piece = shapes.cut_piece(ball, [
+        ((0.3846504570437283, -0.8219756844919751, 0.42), 79.8, -1),
+        ((0.2631807955209305, 0.5337605369883063, 0.803638947552273), -57.0, -1),
+        ((0.8847510669966894, 0.19858408794752697, -0.42163954921504715), 11.391491470241132, -1)])
+    rotation = np.array([[0.2631807955209305, 0.5337605369883063, 0.803638947552273],
+                         [0.8847510669966894, 0.19858408794752697, -0.42163954921504715],
+                         [0.3846504570437283, -0.8219756844919751, 0.42]])
+    rotation /= np.linalg.norm(rotation, axis=1)[:, None]
+    low, high = shapes.rotated_box(piece, rotation)
+    vertices, _ = shapes.tessellate(piece, 0.01)
+    true = np.ptp(vertices @ rotation.T, axis=0)
+    assert np.all(high - low >= true - 1e-6)          # still a bound
+    assert np.all(high - low <= true + 0.6)           # and a tight one (2 × 0.25 mm chord)
+
+
+def test_volume_of_analytic_faces_meeting_on_intersection_curves_is_exact(App):
+    """Regression (make fuzz): a fine tessellation of a cylindrical shell united with a ball
+    was 1.8e-4 short; OCC's integration is right on analytic faces (value integrated by hand)."""
+    import Part
+    from scipy.integrate import quad
+    from ChopperWorkbench.cad import shapes
+    shell = Part.makeCylinder(236.2, 278.2).cut(
+        Part.makeCylinder(234, 273.8, App.Vector(0, 0, 2.2)))
+    centre, radius = App.Vector(24.6, 137.5, 226.1), 165.3
+    shape = shell.fuse(Part.makeSphere(radius, centre))
+    axis_distance = float(np.hypot(centre.x, centre.y))
+
+    def lens(big, small, d):      # area of two overlapping discs' intersection
+        if small <= 0 or d >= big + small:
+            return 0.0
+        if d <= abs(big - small):
+            return np.pi * min(big, small) ** 2
+        a = small ** 2 * np.arccos((d * d + small ** 2 - big ** 2) / (2 * d * small))
+        b = big ** 2 * np.arccos((d * d + big ** 2 - small ** 2) / (2 * d * big))
+        return a + b - 0.5 * np.sqrt((-d + small + big) * (d + small - big)
+                                     * (d - small + big) * (d + small + big))
+
+    def overlap(z):    # ball section ∩ shell section at height z
+        r2 = radius ** 2 - (z - centre.z) ** 2
+        r = np.sqrt(r2) if r2 > 0 else 0.0
+        inner = lens(234.0, r, axis_distance) if 2.2 <= z <= 276.0 else 0.0
+        return lens(236.2, r, axis_distance) - inner
+
+    common = sum(quad(overlap, a, b, limit=500)[0] for a, b in ((0, 2.2), (2.2, 276), (276, 278.2)))
+    exact = (np.pi * (236.2 ** 2 * 278.2 - 234 ** 2 * 273.8) + 4 / 3 * np.pi * radius ** 3
+             - common)
+    assert shapes.precise_volume(shape) == pytest.approx(exact, rel=1e-6)

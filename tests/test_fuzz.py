@@ -424,9 +424,18 @@ def _extents(piece):
 
 
 def check_case(App, case, shape):
-    """Chop ``shape`` (``prepared(case)``) in a fresh document and check the invariants. Returns
-    an Outcome; raises InvariantError for a broken invariant, or the chop's own exception when it
+    """Chop ``shape`` (``prepared(case)``) and check the invariants: each of its separate solids
+    on its own, as the command line does (a document object must be one solid). Returns an
+    Outcome; raises InvariantError for a broken invariant, or the chop's own exception when it
     failed other than by an explained refusal."""
+    outcomes = [_check_solid(App, case, solid) for solid in shape.Solids]
+    refused = [o for o in outcomes if o.status == "refused"]
+    return Outcome("refused" if refused else "chopped", sum(o.pieces for o in outcomes),
+                   sum(o.connectors for o in outcomes), sum(o.seconds for o in outcomes),
+                   "; ".join(o.detail for o in refused))
+
+
+def _check_solid(App, case, shape):
     from ChopperWorkbench.cad import document, export, shapes
     from ChopperWorkbench.core.connectors import ConnectorSettings
     joints = ConnectorSettings(kind=case.kind)

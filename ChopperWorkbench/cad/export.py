@@ -313,10 +313,7 @@ def print_transform(obj):
         vertices = meshes.to_trimesh(obj.Mesh).vertices @ rotation.T
         low = vertices.min(axis=0) if len(vertices) else np.zeros(3)
     else:
-        turned = obj.Shape.copy()
-        turned.transformShape(shapes.to_matrix(rotation))
-        box = turned.optimalBoundingBox()
-        low = np.array([box.XMin, box.YMin, box.ZMin])
+        low, _ = shapes.rotated_box(obj.Shape, rotation)
     matrix = np.eye(4)
     matrix[:3, :3], matrix[:3, 3] = rotation, -low
     return matrix

@@ -55,10 +55,18 @@ def tessellate_faces(shape, deflection, angular=0.35):
             np.array(facets, np.int64).reshape(-1, 3), face_of)
 
 
+# Surfaces OCC's volume integration (BRepGProp) gets right to ~1e-7: it was off by 4e-4 on a
+# trimmed B-spline face (corpus: trimesh_featuretype.step), while a fine tessellation of
+# analytic faces meeting along intersection curves was off by 2e-4 (a cylinder shell and a
+# ball, found by make fuzz; checked against the volume integrated by hand).
+ANALYTIC_SURFACES = ("Plane", "Cylinder", "Cone", "Sphere", "Toroid")
+
+
 def precise_volume(shape):
-    """Volume (mm³) by the divergence theorem on a fine tessellation. OCC's Shape.Volume
-    (BRepGProp) is off by up to 4e-4 relative on some trimmed B-spline faces (corpus:
-    trimesh_featuretype.step), more than a volume check may allow; this converges to < 1e-6."""
+    """Volume (mm³): OCC's when every face is analytic, else by the divergence theorem on a fine
+    tessellation (converged to < 1e-6 on the B-spline case)."""
+    if all(type(face.Surface).__name__ in ANALYTIC_SURFACES for face in shape.Faces):
+        return float(shape.Volume)
     deflection = max(1e-3, shape.BoundBox.DiagonalLength * 1e-5)
     vertices, faces = tessellate(shape, deflection, angular=0.05)
     a, b, c = (vertices[faces[:, i]] for i in range(3))
@@ -112,15 +120,24 @@ def cut_piece(source, steps):
     return solids[0] if len(solids) == 1 else Part.makeCompound(solids)
 
 
-def rotated_extents(shape, rotation):
-    """Axis-aligned extents (3,) of the shape after the rotation (3, 3). OCC's optimal box bounds
-    the surfaces themselves; its quick BoundBox bounds their control nets and can overstate a
-    turned piece by millimetres (seen: 7 mm on the sample bracket)."""
-    matrix = to_matrix(rotation)
+def rotated_box(shape, rotation, vertices=None, deflection=None):
+    """(low (3,), high (3,)): an axis-aligned box around the shape after the rotation (3, 3), the
+    tighter, per side, of two. OCC's optimal box bounds the surfaces themselves (its quick
+    BoundBox bounds their control nets and overstated a turned piece by 7 mm on the sample
+    bracket), but bounds a face by the box of its trimmed parameter range: a sphere patch cut by
+    planes was bounded as 236 mm of sphere for a 114 mm piece (found by make fuzz). A
+    tessellation's ``vertices`` (made here when not given) lie on the surface, within
+    ``deflection`` of every point of it."""
+    if vertices is None:
+        deflection = search_deflection(shape)
+        vertices, _ = tessellate(shape, deflection)
     turned = shape.copy()
-    turned.transformShape(matrix)
+    turned.transformShape(to_matrix(rotation))
     box = turned.optimalBoundingBox()
-    return np.array([box.XLength, box.YLength, box.ZLength])
+    points = np.asarray(vertices, float) @ np.asarray(rotation, float).T
+    low = np.maximum([box.XMin, box.YMin, box.ZMin], points.min(axis=0) - deflection)
+    high = np.minimum([box.XMax, box.YMax, box.ZMax], points.max(axis=0) + deflection)
+    return low, high
 
 
 def to_matrix(rotation, translation=(0.0, 0.0, 0.0)):
@@ -132,6 +149,10 @@ def to_matrix(rotation, translation=(0.0, 0.0, 0.0)):
 def print_pose(shape, printer, known_frames=()):
     """How the piece goes on the printer's bed (see core.obb.print_pose): frames are chosen on
     its tessellation, extents measured on the B-rep."""
-    vertices, _ = tessellate(shape, search_deflection(shape))
-    return obb.print_pose(vertices, printer, known_frames,
-                          measure=lambda rotation: rotated_extents(shape, rotation))
+    deflection = search_deflection(shape)
+    vertices, _ = tessellate(shape, deflection)
+    def extents(rotation):
+        low, high = rotated_box(shape, rotation, vertices, deflection)
+        return high - low
+
+    return obb.print_pose(vertices, printer, known_frames, measure=extents)
