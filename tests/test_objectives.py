@@ -86,6 +86,42 @@ def test_connector_feasibility_rejects_a_neck_too_thin_for_a_connector():
     assert len(joined.leaves) > len(plain.leaves)   # the price: more parts
 
 
+def test_a_tree_keeps_the_cost_of_a_section_too_thin_for_any_connector():
+    """A slab with a 2 mm tail (the corpus tadpole): cutting the tail off leaves a section too
+    thin to sample. When such sections are allowed, the cut costs MISSING_CONNECTOR_COST — in the
+    tree it makes too (regression: the tree's score forgot it, so a tail cut that got into the
+    beam won it), and in every tree grown from that one."""
+    from ChopperWorkbench.core import search as search_module
+    from ChopperWorkbench.core.candidates import evaluate_normal
+    from ChopperWorkbench.core.part import Part
+    from ChopperWorkbench.core.problem import Problem
+    mesh = union(box((190, 50, 12)), box((30, 2, 2), (105, 0, 0)))
+    settings = SearchSettings(printer=PRINTER, beam_width=2, plane_spacing=5,
+                              weights={**OFF, "part": 1.0, "util": 0.05, "connector": 1.0},
+                              connector_radius=2.2, connector_length=4.6, min_wall=1.2,
+                              connectors_required=False)
+    problem = Problem(mesh, settings)
+    root = Part.from_mesh(mesh, problem)
+    tree = search_module.Tree({0: root}, [0], [])
+    batch = evaluate_normal(root, np.array([1.0, 0.0, 0.0]), problem)
+    tail = int(np.argmin(np.abs(batch.offsets - 110)))
+    totals, values = objectives.score_batch(problem, tree, 0, batch,
+                                            search_module._candidates(tree, 0, batch))
+    assert values["connector"][tail] == objectives.MISSING_CONNECTOR_COST
+    child = search_module._cut(tree, 0, batch, tail, problem)
+    assert child.scores["connector"] == objectives.MISSING_CONNECTOR_COST
+    assert child.score == pytest.approx(totals[tail])
+    slab = int(np.argmin(np.abs(batch.offsets)))
+    grandchild_batch = evaluate_normal(child.parts[child.largest_leaf()],
+                                       np.array([1.0, 0.0, 0.0]), problem)
+    target = child.largest_leaf()
+    _, later = objectives.score_batch(problem, child, target, grandchild_batch,
+                                      search_module._candidates(child, target, grandchild_batch))
+    assert np.all(later["connector"][np.isfinite(later["connector"])]
+                  == objectives.MISSING_CONNECTOR_COST)
+    assert values["connector"][slab] == 0.0
+
+
 def test_avoided_faces_push_the_seam_elsewhere():
     """A bar whose middle 60 mm are marked 'avoid': the seam leaves them, though utilization
     would cut in the middle."""

@@ -54,13 +54,17 @@ class TreeState:
     structure_sum: float = 0.0                              # Σ_C of eq. 5
     symmetry_points: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
     records: tuple = ()                                     # (Record, ...)
+    missed_sections: int = 0        # cross-section components too thin for any site sample
 
     def records_on(self, part):
         """The records lying on the boundary of ``part`` (inside its cell, on one of its planes)."""
         return [r for r in self.records if _in_cell(r.centre(), part.cell)]
 
     def connector_worst_outside(self, target, tree):
-        """The worst A/a among records not on part ``target`` (all records when target is None)."""
+        """The worst A/a among records not on part ``target`` (all records when target is None);
+        ∞ once a cut left a component too thin for any site (no later cut gives it room)."""
+        if self.missed_sections:
+            return np.inf
         skip = set()
         if target is not None:
             skip = {id(r) for r in self.records_on(tree.parts[target])}
@@ -296,6 +300,7 @@ def _next_state(tree, target, batch, j, problem):
         new.structure_sum = float(objectives.Structure().batch(problem, b)[0])
     if "connector" in names:
         new.records = _next_records(tree, target, batch, j, problem)
+        new.missed_sections = state.missed_sections + int(batch.sections.missed[j])
     return new
 
 
