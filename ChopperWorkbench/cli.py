@@ -392,7 +392,7 @@ def _check_printer(args, joints, size):
 def _check_pieces(chop):
     """Refuse to write pieces that are not what we promise: valid, fitting, conserving volume."""
     from .cad.document import pieces_of
-    from .cad.export import expected_volume, piece_valid, piece_volume
+    from .cad.export import expected_volume, piece_valid, piece_volume, volume_check
     pieces = pieces_of(chop)
     issues = [issue for p in pieces for issue in p.ConnectorIssues]
     if issues:
@@ -403,8 +403,8 @@ def _check_pieces(chop):
     too_big = [p.Label for p in pieces if not p.FitsPrinter]
     if too_big:
         raise RuntimeError(f"{', '.join(too_big)} does not fit the printer")
-    total, expected = sum(piece_volume(p) for p in pieces), expected_volume(chop)
-    if abs(total - expected) > VOLUME_TOLERANCE * expected:
+    if not volume_check(chop, VOLUME_TOLERANCE)[0]:
+        total, expected = sum(piece_volume(p) for p in pieces), expected_volume(chop)
         raise RuntimeError(f"pieces hold {total:.1f} mm³ but should hold {expected:.1f} mm³ "
                            "(the input's volume with the connectors' pegs and sockets)")
 

@@ -1,6 +1,7 @@
 """The CAD layer headless, on real OCC solids in real FreeCAD documents."""
 
 import os
+import sys
 
 import numpy as np
 import pytest
@@ -272,9 +273,11 @@ def test_a_sphere_patch_cut_by_planes_is_measured_by_its_real_extent(App):
     assert np.all(high - low <= true + 0.6)           # and a tight one (2 × 0.25 mm chord)
 
 
-def test_volume_of_analytic_faces_meeting_on_intersection_curves_is_exact(App):
-    """Regression (make fuzz): a fine tessellation of a cylindrical shell united with a ball
-    was 1.8e-4 short; OCC's integration is right on analytic faces (value integrated by hand)."""
+def test_volumes_add_up_by_either_measurement_unless_material_is_lost(App):
+    """Regressions (make fuzz): a fine tessellation of a cylindrical shell united with a ball is
+    1.8e-4 short (OCC right, by the volume integrated by hand); on a ball with a cone and a
+    pocket OCC's is 3.8e-4 off (the tessellation right). Cut in two, each still adds up by one
+    of the two; a piece that really lost a slab does not add up by either."""
     import Part
     from scipy.integrate import quad
     from ChopperWorkbench.cad import shapes
@@ -303,4 +306,22 @@ def test_volume_of_analytic_faces_meeting_on_intersection_curves_is_exact(App):
     common = sum(quad(overlap, a, b, limit=500)[0] for a, b in ((0, 2.2), (2.2, 276), (276, 278.2)))
     exact = (np.pi * (236.2 ** 2 * 278.2 - 234 ** 2 * 273.8) + 4 / 3 * np.pi * radius ** 3
              - common)
-    assert shapes.precise_volume(shape) == pytest.approx(exact, rel=1e-6)
+    measured = shapes.volumes(shape)
+    assert measured[0] == pytest.approx(exact, rel=1e-6)
+    assert abs(measured[1] - exact) > 1e-4 * exact
+    sys.path.insert(0, os.path.dirname(__file__))
+    from test_fuzz import build
+    pocketed = build("minus(union(union(minus(ball(92.5, (0, 0, 0)), ball(89.1, (0, 0, 0)), "
+                     "cyl(46.2, 97.5, (0, 0, 0), 'z')), cone(24.2, 12.1, 72.2, (-48.1, -29.2, "
+                     "71.3), 'x')), box(125.8, 3.4, 178, (-22.3, 40.6, 0))), cyl(13.6, 75.4, "
+                     "(22.5, 43.1, -44.9), 'z'))")
+    for solid, normal, offset in ((shape, (0, 0, 1), 150.0),
+                                  (pocketed, (0.08698749777331678, -0.991177670869929, 0.1),
+                                   -9.002055925041759)):
+        halves = [shapes.cut_piece(solid, [(normal, offset, side)]) for side in (-1, 1)]
+        volumes, whole = [shapes.volumes(h) for h in halves], shapes.volumes(solid)
+        ok, error = shapes.volumes_add_up(volumes, whole, 1e-4)
+        assert ok, error
+    lost = shapes.cut_piece(halves[1], [(normal, offset + 5.0, 1)])   # a 5 mm slab gone
+    assert lost.Volume < halves[1].Volume - 1e-3 * solid.Volume
+    assert not shapes.volumes_add_up([volumes[0], shapes.volumes(lost)], whole, 1e-4)[0]

@@ -16,7 +16,8 @@ plane spacing max(10, size/15), one worker) and checks:
 - every piece (and dowel pin) lies inside the input, and no two overlap (common volume, and
   volume outside the input, < 1e-6 × the input's volume);
 - glue only: the pieces' volumes add up to the input's; pentagon connectors: to
-  export.expected_volume, with no ConnectorIssues (relative error ≤ 1e-4, shapes.precise_volume);
+  export.expected_volume, with no ConnectorIssues (relative error ≤ 1e-4 by OCC's volume or a
+  fine tessellation: shapes.volumes_add_up);
 - with connectors the chop may refuse with a SearchError whose cuts were rejected by the
   connector objective (no room for a connector: thin walls), an explained refusal; any other
   exception is a failure.
@@ -489,17 +490,17 @@ def _check_solid(App, case, shape):
             common = a.common(b).Volume
             if common >= OVERLAP * source_volume:
                 problems.append(f"{name_a} and {name_b} overlap by {common:.4g} mm³")
-        total = sum(export.piece_volume(p) for p in pieces if p.Shape.Solids)
-        wanted = source_volume if case.kind == "none" else export.expected_volume(chop)
-        error = abs(total - wanted) / wanted
-        if error > VOLUME_RTOL:
-            what = "the input's" if case.kind == "none" else "export.expected_volume"
-            # OCC's own volumes, to tell lost material from a measurement that is off
-            occ_total = sum(p.Shape.Volume for p in pieces if p.Shape.Solids)
-            occ_wanted = shape.Volume + (wanted - source_volume)
-            problems.append(f"the pieces hold {total:.7g} mm³, {what} is {wanted:.7g} mm³ "
-                            f"(relative error {error:.2g}; by OCC's Shape.Volume "
-                            f"{abs(occ_total - occ_wanted) / occ_wanted:.2g})")
+        # by OCC's Shape.Volume or by a fine tessellation: each is off on some shapes, real
+        # material loss shows in both (shapes.precise_volume)
+        pieces_volumes = [shapes.volumes(p.Shape) for p in pieces if p.Shape.Solids]
+        wanted = shapes.volumes(shape) + (0.0 if case.kind == "none" else
+                                          export.expected_volume(chop) - source_volume)
+        ok, error = shapes.volumes_add_up(pieces_volumes, wanted, VOLUME_RTOL)
+        if not ok:
+            total = np.sum(pieces_volumes, axis=0)
+            problems.append(f"the pieces hold {total[1]:.7g} mm³ ({total[0]:.7g} by OCC), "
+                            f"they should hold {wanted[1]:.7g} mm³ ({wanted[0]:.7g}): relative "
+                            f"error {error:.2g} by either measurement")
         if problems:
             raise InvariantError(f"{len(pieces)} pieces, {len(joined)} connectors: "
                                  + "; ".join(problems))

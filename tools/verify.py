@@ -22,9 +22,10 @@ FIT_MM = 1e-3
 
 
 class Piece:
-    def __init__(self, entry, vertices, volume, solid):
+    def __init__(self, entry, vertices, volumes, solid):
         self.name, self.entry = entry["name"], entry
-        self.vertices, self.volume, self.solid = vertices, volume, solid   # solid: Part or manifold
+        self.vertices, self.solid = vertices, solid         # solid: a Part shape or a manifold
+        self.volumes = np.asarray(volumes, float)           # (OCC's, tessellated), mm³
 
 
 def check_folder(out):
@@ -42,6 +43,7 @@ def check_folder(out):
 
 
 def check_solid(out, report):
+    from ChopperWorkbench.cad import shapes
     problems = []
     if report.get("schema") != "chopper-report/1":
         problems.append(f"report schema is {report.get('schema')!r}")
@@ -79,11 +81,16 @@ def check_solid(out, report):
         common = _common_volume(a, b)
         if common > OVERLAP_RTOL * volume:
             problems.append(f"{a.name} and {b.name} overlap by {common:.4g} mm³")
-    total = sum(p.volume for p in pieces if not p.entry.get("pin"))
-    expected = volume + sum(c.get("volume_change_mm3", 0.0) for c in report["connectors"])
-    if abs(total - expected) > VOLUME_RTOL * expected:
+    # Two measurements of a solid's volume that fail differently (see shapes.precise_volume):
+    # real material loss shows in both.
+    change = sum(c.get("volume_change_mm3", 0.0) for c in report["connectors"])
+    whole = np.array([report["input"].get("volume_occ_mm3", volume), volume]) + change
+    ok, error = shapes.volumes_add_up([p.volumes for p in pieces if not p.entry.get("pin")],
+                                      whole, VOLUME_RTOL)
+    if not ok:
+        total = sum(p.volumes[1] for p in pieces if not p.entry.get("pin"))
         problems.append(f"the pieces hold {total:.7g} mm³, but the input and its connectors "
-                        f"{expected:.7g} mm³ (relative {abs(total - expected) / expected:.2g})")
+                        f"{whole[1]:.7g} mm³ (relative {error:.2g}, by either measurement)")
     if len(report["cuts"]) != sum(not p.get("pin") for p in report["pieces"]) - 1:
         problems.append(f"{len(report['cuts'])} cuts for {len(report['pieces'])} pieces")
     return problems
@@ -99,7 +106,7 @@ def _read(out, entry):
                 shell.isClosed() for solid in shape.Solids for shell in solid.Shells):
             raise ValueError(f"{entry['step']} is not a valid closed solid")
         vertices, _ = shapes.tessellate(shape, 0.02)
-        return Piece(entry, np.asarray(vertices, float), shapes.precise_volume(shape), shape)
+        return Piece(entry, np.asarray(vertices, float), shapes.volumes(shape), shape)
     import trimesh
     from ChopperWorkbench.core import meshcut
     mesh = trimesh.load(os.path.join(out, entry["stl"]), force="mesh")
@@ -110,7 +117,7 @@ def _read(out, entry):
         if abs(again.volume - mesh.volume) > 1e-6 * mesh.volume:
             raise ValueError(f"{entry['3mf']} holds {again.volume:.7g} mm³, its STL "
                              f"{mesh.volume:.7g}")
-    return Piece(entry, np.asarray(mesh.vertices, float), float(mesh.volume),
+    return Piece(entry, np.asarray(mesh.vertices, float), [mesh.volume] * 2,
                  meshcut.to_manifold(mesh))
 
 

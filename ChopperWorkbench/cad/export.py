@@ -357,8 +357,25 @@ def piece_volume(piece):
 def expected_volume(chop):
     """Volume (mm³) the pieces together must hold: the input's, plus what the pegs add, minus
     what their (slightly larger) sockets and any dowel holes take away."""
-    return source_volume(chop)[0] + sum(features.Connector.volume_change(c)
-                                        for c in connectors_of(chop))
+    return source_volume(chop)[0] + _connector_change(chop)
+
+
+def _connector_change(chop):
+    return sum(features.Connector.volume_change(c) for c in connectors_of(chop))
+
+
+def volume_check(chop, rtol):
+    """(ok, relative error): the pieces hold the input's volume and the connectors' change, by
+    either of two measurements (shapes.volumes_add_up); a mesh chop by its meshes' volumes."""
+    source = chop.Source
+    if source.isDerivedFrom("Mesh::Feature"):
+        total = sum(piece_volume(p) for p in pieces_of(chop))
+        expected = expected_volume(chop)
+        error = abs(total - expected) / expected
+        return error <= rtol, error
+    pieces = [shapes.volumes(p.Shape) for p in pieces_of(chop)]
+    return shapes.volumes_add_up(pieces, shapes.volumes(source.Shape) + _connector_change(chop),
+                                 rtol)
 
 
 def source_volume(chop):
@@ -413,6 +430,8 @@ def report(chop, input_path, files, timings, extra=None):
                      "piece": plane.Splits})
     return {"schema": REPORT_SCHEMA,
             "input": {"path": os.path.abspath(input_path), "volume_mm3": volume,
+                      **({} if chop.Source.isDerivedFrom("Mesh::Feature") else
+                         {"volume_occ_mm3": float(chop.Source.Shape.Volume)}),
                       "bbox_mm": [box.XLength, box.YLength, box.ZLength]},
             "printer_mm": features.Chop.printer(chop).tolist(),
             "pieces": pieces,

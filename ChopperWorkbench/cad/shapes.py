@@ -55,22 +55,44 @@ def tessellate_faces(shape, deflection, angular=0.35):
             np.array(facets, np.int64).reshape(-1, 3), face_of)
 
 
-# Surfaces OCC's volume integration (BRepGProp) gets right to ~1e-7: it was off by 4e-4 on a
-# trimmed B-spline face (corpus: trimesh_featuretype.step), while a fine tessellation of
-# analytic faces meeting along intersection curves was off by 2e-4 (a cylinder shell and a
-# ball, found by make fuzz; checked against the volume integrated by hand).
-ANALYTIC_SURFACES = ("Plane", "Cylinder", "Cone", "Sphere", "Toroid")
-
-
 def precise_volume(shape):
-    """Volume (mm³): OCC's when every face is analytic, else by the divergence theorem on a fine
-    tessellation (converged to < 1e-6 on the B-spline case)."""
-    if all(type(face.Surface).__name__ in ANALYTIC_SURFACES for face in shape.Faces):
-        return float(shape.Volume)
+    """Volume (mm³) by the divergence theorem on a fine tessellation. OCC's Shape.Volume
+    (BRepGProp) is off by up to 4e-4 relative on some trimmed faces (corpus:
+    trimesh_featuretype.step's B-spline face; a ball with a cone and a pocket, found by make
+    fuzz); this converges there to < 1e-6, but was itself 1.8e-4 short on a cylinder shell united
+    with a ball, where OCC was right (checked against the volume integrated by hand). So
+    anything that must add up is checked by both (volumes_add_up). Seconds on a large curved
+    piece, so the last results are kept, for the very same shape (isSame)."""
+    key = shape.hashCode()
+    for known, volume in _PRECISE_VOLUMES.get(key, ()):
+        if known.isSame(shape):
+            return volume
     deflection = max(1e-3, shape.BoundBox.DiagonalLength * 1e-5)
     vertices, faces = tessellate(shape, deflection, angular=0.05)
     a, b, c = (vertices[faces[:, i]] for i in range(3))
-    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+    volume = float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+    if len(_PRECISE_VOLUMES) > 512:
+        _PRECISE_VOLUMES.clear()
+    _PRECISE_VOLUMES.setdefault(key, []).append((shape, volume))
+    return volume
+
+
+_PRECISE_VOLUMES = {}     # Shape.hashCode() → [(shape, volume)]
+
+
+def volumes(shape):
+    """(OCC's volume, precise_volume) of a shape, mm³: two measurements that fail differently."""
+    return np.array([float(shape.Volume), precise_volume(shape)])
+
+
+def volumes_add_up(parts, whole, rtol):
+    """Whether volumes (2,) of ``parts`` (see ``volumes``) sum to ``whole`` (2,) within ``rtol``
+    by either measurement; returns (ok, the smaller relative error). Material really lost (a
+    piece or a sliver dropped by a boolean) shows in both; one method's error in one."""
+    total = np.sum(parts, axis=0) if len(parts) else np.zeros(2)
+    whole = np.asarray(whole, float)
+    error = float(np.min(np.abs(total - whole) / np.abs(whole)))
+    return error <= rtol, error
 
 
 def solid_from_mesh(mesh):
