@@ -1,11 +1,8 @@
 """`chopper chop` as a user runs it: a real process, real files written and read back."""
 
-import json
-import os
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 
 from conftest import ROOT, corpus_case
