@@ -17,7 +17,10 @@ def test_ctrl_c_mid_search_leaves_nothing(tmp_path):
         [sys.executable, "-m", "ChopperWorkbench.cli", "chop", case["path"], "--scale",
          str(case["scale"]), "--printer", "60x60x60", "--out", str(out)],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        start_new_session=True)                 # its own process group, like a terminal's job
+        start_new_session=True,                 # its own process group, like a terminal's job
+        # and, like a foreground job, Ctrl-C not ignored: a test run started in the background
+        # (`make test &`, a CI runner) ignores SIGINT, and a child inherits that
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     # wait until the beam search is under way (its first step's line), then press Ctrl-C
     lines = [process.stdout.readline() for _ in range(2)]
     assert lines[1].startswith("step 1:"), lines
