@@ -58,9 +58,21 @@ class CandidateBatch:
                              self.theta[:, j:j + 1], self.frame[:, j:j + 1], self.frames,
                              self.seam[j:j + 1], seams, None,
                              None if self.fragile is None else self.fragile[j:j + 1])
-        if settings.needs_sections:
+        if self.sections is not None:       # measured for the whole batch already: its plane
+            mine = self.sections.index == j
+            whole = self.sections
+            one.sections = Sections(whole.points[mine], np.zeros(int(mine.sum()), int),
+                                    whole.component[mine], whole.feasible[mine],
+                                    whole.cell_area, whole.missed[j:j + 1])
+        elif settings.needs_sections:
             one.sections = _sections(part, self.normal, one.offsets, seams, settings)
         return one
+
+    def measure_sections(self, part, settings):
+        """Add the cross-section samples of every plane at once (one projection of the part for
+        all of them: cheaper than one by one once a few of its candidates are measured)."""
+        if self.sections is None and settings.needs_sections:
+            self.sections = _sections(part, self.normal, self.offsets, self.seams, settings)
 
 
 def offsets_along(heights, spacing):

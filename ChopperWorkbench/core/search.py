@@ -253,15 +253,26 @@ def _grow(tree, target, scored, problem, rejections, measured):
     return grown, len(bound)
 
 
+# A candidate's section alone costs a projection of the whole part; once this many of one
+# normal's candidates are wanted, that normal's sections are measured all at once.
+ROWS_BEFORE_WHOLE_NORMAL = 3
+
+
 def _measured(measured, part, k, j, normals, problem):
     """Candidate j of ``part``'s normal k as a batch of one, with its section, made once per
-    step (the workers keep only scores: the normal is measured again here, without sections)."""
+    step (the workers keep only scores: the normal is measured again here, without sections).
+    A normal many of whose candidates are wanted (loose bounds: sparse connector sites) gets
+    its sections measured at once."""
     key = (id(part), int(k), int(j))
     if key not in measured:
         whole = (id(part), int(k))
         if whole not in measured:
-            measured[whole] = evaluate_normal(part, normals[k], problem, sections=False)
-        measured[key] = measured[whole].row(int(j), part, problem)
+            measured[whole] = [evaluate_normal(part, normals[k], problem, sections=False), 0]
+        entry = measured[whole]
+        entry[1] += 1
+        if entry[1] == ROWS_BEFORE_WHOLE_NORMAL:
+            entry[0].measure_sections(part, problem)
+        measured[key] = entry[0].row(int(j), part, problem)
     return measured[key]
 
 
