@@ -245,30 +245,29 @@ def chop_command(args, say):
             _check_printer(args, joints, model.size())
             solids = model.solids()
             if len(solids) == 1:
-                result = _chop_model(App, model, args, settings, joints, staging, say, started)
-                written = [result]
+                reports = [_chop_model(App, model, args, settings, joints, staging, say,
+                                       started)]
             else:
                 say(f"{args.input} holds {len(solids)} separate solids: each is chopped on its "
                     "own, into a folder of its own (choose one with --solid N)")
-                written = []
+                folders = []
                 for number, solid in enumerate(solids, 1):
-                    folder = os.path.join(staging, export.file_stem(solid.label))
-                    os.mkdir(folder)
+                    name = export.file_stem(solid.label)
+                    os.mkdir(os.path.join(staging, name))
                     try:
-                        written.append(_chop_model(App, solid, args, settings, joints, folder,
-                                                   say, time.perf_counter()))
+                        data = _chop_model(App, solid, args, settings, joints,
+                                           os.path.join(staging, name), say, time.perf_counter())
                     except (UsageError, shapes.ShapeError, SearchError) as error:
                         raise UsageError(f"solid {number} of {len(solids)}: {error} (or chop "
                                          "the others alone with --solid N)") from None
-                index = export.solids_report(model, args.input, args.printer,
-                                             [(os.path.basename(os.path.dirname(path)), data)
-                                              for path, data in written],
+                    folders.append((name, data))
+                reports = [data for _, data in folders]
+                index = export.solids_report(model, args.input, args.printer, folders,
                                              time.perf_counter() - started)
                 with open(os.path.join(staging, "report.json"), "w") as out:
                     json.dump(index, out, indent=1)
     except (shapes.ShapeError, SearchError) as error:
         raise UsageError(str(error)) from None
-    reports = [data for _, data in written]
     pins = sum(1 for data in reports for piece in data["pieces"] if piece.get("pin"))
     pieces = sum(len(data["pieces"]) for data in reports) - pins
     connectors = sum(len(data["connectors"]) for data in reports)
@@ -278,8 +277,9 @@ def chop_command(args, say):
     glued = sum(len(data["sections_without_connector"]) for data in reports)
     if glued:
         what = (f"{glued} cross-section part(s) have no connector and must be glued (listed "
-                f"with the reason in {os.path.join(args.out, 'report.json')}, "
-                "sections_without_connector)")
+                f"with the reason in {os.path.join(args.out, 'report.json')}"
+                + (", each solid's" if len(reports) > 1 else "")
+                + ", sections_without_connector)")
         if args.allow_missing_connectors:
             print(f"chopper: warning: {what}", file=sys.stderr)
         else:   # the pieces are written, complete: but not the joints that were asked for
@@ -292,7 +292,7 @@ def chop_command(args, say):
 
 def _chop_model(App, model, args, settings, joints, folder, say, started):
     """Search, place connectors, build the document and write one solid's pieces, its .FCStd
-    and report.json into ``folder``. Returns (report path, report)."""
+    and report.json into ``folder``. Returns the report."""
     from .cad import document, export
     (sx, sy, sz), volume = model.size()
     kind = "mesh" if model.mesh is not None else "solid"
@@ -346,10 +346,9 @@ def _chop_model(App, model, args, settings, joints, folder, say, started):
                 "min_connector_radius_mm": joints.min_radius, "weights": settings.weights,
                 "upright": args.upright, "workers": args.workers},
             "freecad": export.freecad_version(), "warnings": model.warnings})
-        path = os.path.join(folder, "report.json")
-        with open(path, "w") as out:
+        with open(os.path.join(folder, "report.json"), "w") as out:
             json.dump(data, out, indent=1)
-        return path, data
+        return data
     finally:
         App.closeDocument(doc.Name)
 
