@@ -154,8 +154,11 @@ def test_lazy_sections_give_the_same_plan_as_measuring_every_normal(model, monke
         mesh = trimesh.creation.capsule(450, 60, count=[24, 24])
         mesh.apply_transform(trimesh.transformations.rotation_matrix(0.4, (1, 1, 0)))
     mesh = prepare_mesh(mesh.vertices, mesh.faces)
+    # On the dumbbell, glue in the neck (half a part at weight 1) costs more than the extra
+    # part of cutting both ends off at weight 3: two cuts, the second bounded by the first.
+    weights = dict(default_weights(True), connector=3.0 if model == "dumbbell" else 1.0)
     settings = SearchSettings(printer=(200, 200, 200), beam_width=3, plane_spacing=10,
-                              normal_count=25, workers=1, weights=default_weights(True),
+                              normal_count=25, workers=1, weights=weights,
                               **ConnectorSettings(radius=5, min_radius=5).search_room())
     from ChopperWorkbench.core.candidates import CandidateBatch
     row, rows, seen = CandidateBatch.row, [], []

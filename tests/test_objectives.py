@@ -86,9 +86,27 @@ def test_connector_feasibility_rejects_a_neck_too_thin_for_a_connector():
     assert len(joined.leaves) > len(plain.leaves)   # the price: more parts
 
 
+def test_when_glue_is_allowed_its_weight_trades_it_against_parts():
+    """The same rod with sections allowed to go without a connector (the command line's
+    default): glue costs half a part at weight 1, so saving a part by gluing the rod wins; at
+    weight 3 (1.5 parts) the extra part of cutting beside the rod wins."""
+    mesh = union(box((120, 80, 80), (-120, 0, 0)), box((120, 80, 80), (120, 0, 0)),
+                 box((130, 8, 8)))
+    free = box((100, 8, 8)).vertices
+    plans = {}
+    for weight in (1.0, 3.0):
+        plans[weight] = search(mesh, SearchSettings(
+            printer=PRINTER, beam_width=1, plane_spacing=5, connectors_required=False,
+            weights={**OFF, "part": 1.0, "util": 0.05, "connector": weight}))
+    crossing = {w: [np.ptp(np.sign(free @ np.asarray(c.normal) - c.offset)) > 0 for c in p.cuts]
+                for w, p in plans.items()}
+    assert any(crossing[1.0]) and not any(crossing[3.0])
+    assert len(plans[1.0].leaves) < len(plans[3.0].leaves)
+
+
 def test_a_tree_keeps_the_cost_of_a_section_too_thin_for_any_connector():
     """A slab with a 2 mm tail (the corpus tadpole): cutting the tail off leaves a section too
-    thin to sample. When such sections are allowed, the cut costs MISSING_CONNECTOR_COST — in the
+    thin to sample. When such sections are allowed, the cut costs missing_connector_cost — in the
     tree it makes too (regression: the tree's score forgot it, so a tail cut that got into the
     beam won it), and in every tree grown from that one."""
     from ChopperWorkbench.core import search as search_module
@@ -107,9 +125,11 @@ def test_a_tree_keeps_the_cost_of_a_section_too_thin_for_any_connector():
     tail = int(np.argmin(np.abs(batch.offsets - 110)))
     totals, values = objectives.score_batch(problem, tree, 0, batch,
                                             search_module._candidates(tree, 0, batch))
-    assert values["connector"][tail] == objectives.MISSING_CONNECTOR_COST
+    cost = objectives.missing_connector_cost(problem)
+    assert cost == pytest.approx(objectives.MISSING_CONNECTOR_PARTS / problem.theta0)
+    assert values["connector"][tail] == cost
     child = search_module._cut(tree, 0, batch, tail, problem)
-    assert child.scores["connector"] == objectives.MISSING_CONNECTOR_COST
+    assert child.scores["connector"] == cost
     assert child.score == pytest.approx(totals[tail])
     slab = int(np.argmin(np.abs(batch.offsets)))
     grandchild_batch = evaluate_normal(child.parts[child.largest_leaf()],
@@ -117,9 +137,23 @@ def test_a_tree_keeps_the_cost_of_a_section_too_thin_for_any_connector():
     target = child.largest_leaf()
     _, later = objectives.score_batch(problem, child, target, grandchild_batch,
                                       search_module._candidates(child, target, grandchild_batch))
-    assert np.all(later["connector"][np.isfinite(later["connector"])]
-                  == objectives.MISSING_CONNECTOR_COST)
+    assert np.all(later["connector"][np.isfinite(later["connector"])] >= cost)
     assert values["connector"][slab] == 0.0
+
+
+def test_each_section_without_a_connector_costs_its_own_missing_cost():
+    """Counted, not a flag: with one section glued, a second must not come free (a thin housing
+    at the peer's settings was cut into 8 parts with 12 glued sections instead of 4 parts)."""
+    class Allowed:
+        connectors_required = False
+        theta0 = 4
+    worst, missing = np.array([0.0, 12.0, 3.0, 0.0]), np.array([2, 0, 1, 0])
+    value = objectives._connector_value(Allowed(), worst, missing)
+    cost = objectives.MISSING_CONNECTOR_PARTS / 4
+    assert value.tolist() == [2 * cost, 12.0 - objectives.CONNECTOR_RATIO_LIMIT, cost, 0.0]
+    Allowed.connectors_required = True
+    value = objectives._connector_value(Allowed(), worst, missing)
+    assert np.isinf(value[[0, 2]]).all() and value[3] == 0.0
 
 
 def test_avoided_faces_push_the_seam_elsewhere():
@@ -245,10 +279,10 @@ def test_split_ratio_bounds_never_exceed_the_exact_ratios():
         bounds = objectives._split_ratio_bounds(record, normal, offsets, clear)
         h = points @ normal
         for row, d in enumerate(offsets):
-            exact = 0.0
-            for side in (h < d, h >= d):
+            for bound, side in zip(bounds, (h < d, h >= d)):
+                exact = 0.0
                 if side.any():
                     keep = feasible & side & (np.abs(h - d) >= clear)
-                    exact = max(exact, objectives.component_ratio(points[side], keep[side], 4.0,
-                                                                  3.0, record.normal))
-            assert bounds[row] <= exact * (1 + 1e-12), (trial, row, bounds[row], exact)
+                    exact = objectives.component_ratio(points[side], keep[side], 4.0, 3.0,
+                                                       record.normal)
+                assert bound[row] <= exact * (1 + 1e-12), (trial, row, bound[row], exact)

@@ -56,9 +56,10 @@ class ConnectorSettings:
         """SearchSettings fields that make the search keep room for the smallest connector:
         its socket's radius, a reach (±length/2 on both sides) past the socket's depth, its
         wall, and the fragility threshold τ = 1.5 × its diameter (paper §3.2.3). A section
-        without room for it is not refused but costs MISSING_CONNECTOR_COST (objectives.py):
-        cuts that leave every section a connector win, and a model too thin for any still
-        chops, glued there (the command line then exits 2 unless told that is fine)."""
+        without room for it is not refused but costs half a part (objectives.py,
+        MISSING_CONNECTOR_PARTS): among as many parts, cuts that leave every section a
+        connector win, and a model too thin for any still chops, glued there (the command
+        line then exits 2 unless told that is fine)."""
         smallest = min(self.min_radius, self.radius)
         depth = smallest / self.radius * self.full_length + self.depth_clearance
         return {"connector_radius": self.hole_radius(smallest),
@@ -154,11 +155,11 @@ def layout(mesh, plan, settings, printer=None, field=None, margin=0.0):
     if settings.kind == "none" or not components:
         return Layout(components, [], {"sites": 0.0, "anneal": 0.0}, settings.kind != "none")
     if field is None:
-        from .fields import DistanceField
-        extent = np.ptp(mesh.bounds, axis=0)
-        smallest = min(settings.min_radius, settings.radius)
-        pitch = min(extent.max() / 160, extent.min() / 24, (smallest + settings.min_wall) / 3)
-        field = DistanceField.from_mesh(mesh, pitch, max_voxels=6_000_000)
+        from .fields import connector_field
+        # The search's field (search_room): the smallest connector's socket and wall.
+        field = connector_field(mesh, settings.hole_radius(min(settings.min_radius,
+                                                               settings.radius)),
+                                settings.min_wall)
     boxes = (_leaf_boxes(mesh, plan) if printer is not None and settings.kind == "pentagon"
              else None)
     sites = [_sites(plan, c, settings, field, margin, boxes, printer) for c in components]

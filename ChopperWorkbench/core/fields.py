@@ -7,8 +7,8 @@ Rays are cast by Embree through ``mesh.ray`` when trimesh finds ``embreex``. Wit
 own rtree caster manages only ~100 rays a second on a 50k-face mesh, so rays sharing a direction (a
 fragility test's, ambient occlusion's) go through an exact vectorised caster here instead."""
 
+import edt
 import numpy as np
-from scipy import ndimage
 from scipy.spatial.transform import Rotation
 
 # Voxels of padding around the mesh bounds: every grid face then lies outside the model, so the
@@ -199,7 +199,7 @@ class DistanceField:
         # the material, and skipping the second transform halves the time.
         values = np.full(mask.shape, -half, np.float32)
         if mask.any():                 # there is always outside: the grid is padded
-            depth = ndimage.distance_transform_edt(mask, sampling=pitch)
+            depth = edt.edt(mask, anisotropy=(pitch,) * 3, black_border=False, parallel=0)
             values[mask] = depth[mask] - half
         return cls(values, origin, pitch)
 
@@ -214,6 +214,23 @@ class DistanceField:
         np.clip(index, 0, shape - 1, out=index)
         depth = self.values[index[:, 0], index[:, 1], index[:, 2]].astype(float)
         return np.where(off_grid, np.minimum(depth, 0.0), depth)
+
+
+_last_connector_field = None   # (key, field): the search and the connector placement share it
+
+
+def connector_field(mesh, radius, min_wall):
+    """The DistanceField in which connectors of circumradius ``radius`` (the smallest allowed)
+    with ``min_wall`` mm around their sockets are sized: fine enough to tell a connector's depth
+    in the thinnest wall, within a 6M-voxel budget. The last one is kept, keyed by the mesh's
+    data, as the placement asks for the field the search used."""
+    global _last_connector_field
+    extent = np.ptp(mesh.bounds, axis=0)
+    pitch = float(min(extent.max() / 160, extent.min() / 24, (radius + min_wall) / 3))
+    key = (hash(mesh), pitch)
+    if _last_connector_field is None or _last_connector_field[0] != key:
+        _last_connector_field = key, DistanceField.from_mesh(mesh, pitch, max_voxels=6_000_000)
+    return _last_connector_field[1]
 
 
 def _ray_starts(mesh, origins, directions):

@@ -15,8 +15,17 @@ from scipy.spatial import ConvexHull, QhullError
 DEFAULT_WEIGHTS = {"part": 1.0, "util": 0.05, "connector": 1.0, "fragility": 1.0, "seam": 0.1,
                    "symmetry": 0.25, "structure": 0.0}
 CONNECTOR_RATIO_LIMIT = 10.0        # T_c of eq. 4
-MISSING_CONNECTOR_COST = 100.0      # f_connector of a section too thin for any connector, when
-                                    # the user allows it (else ∞): worse than 100 extra parts
+# What a cross-section component too thin for any connector costs, in parts, when the search
+# may leave it glued (else ∞): half a part. The part count comes first, as in the paper; among
+# trees of as many parts, those that glue less win. Much more made the beam shave thin shells
+# into many parts to put off glue seams it met later anyway (a housing at the peer's settings:
+# 21 parts at 100 per glued section, 8 at 100 once for any, 6 at 1 part each, 4 at ½).
+MISSING_CONNECTOR_PARTS = 0.5
+
+
+def missing_connector_cost(problem):
+    """f_connector of one glued component: MISSING_CONNECTOR_PARTS in f_part's units."""
+    return MISSING_CONNECTOR_PARTS / problem.theta0
 
 
 def default_weights(connector=True, upright=False):
@@ -162,7 +171,9 @@ class Connector(Objective):
     """f_connector = max(max_G A_G / a_G − T_c, 0), ∞ when a component has no feasible site
     (eq. 4). A_G: area of cross-section component G; a_G: area of the convex hull of its feasible
     connector sites grown by the connector radius. Sites of earlier cuts that the new plane
-    passes within a connector radius and a wall of are lost, and their components split by it."""
+    passes within a connector radius and a wall of are lost, and their components split by it.
+    When connectors may be missing, each component without a site costs missing_connector_cost
+    instead of ∞: counted, so that one glued section does not make more of them free."""
     name = "connector"
     uses_sections = True
 
@@ -172,23 +183,33 @@ class Connector(Objective):
         clear = radius + problem.min_wall     # a site this near the new plane loses its wall
         offsets = b.cuts.offsets[b.rows]
         normal = b.cuts.normal
-        worst = np.full(b.m, b.tree.state.connector_worst_outside(b.target, b.tree))
+        outside_worst, outside_missing = b.tree.state.connector_outside(b.target, b.tree)
+        worst, missing = np.full(b.m, outside_worst), np.full(b.m, outside_missing)
+
+        def add(rows, ratio):
+            ratio = np.broadcast_to(ratio, np.shape(rows))
+            glued = np.isinf(ratio)
+            np.add.at(missing, rows[glued], 1)
+            np.maximum.at(worst, rows[~glued], ratio[~glued])
+
         sections = b.cuts.sections
+        every_row = np.arange(b.m)
         # Earlier components on the part's boundary: thinned and split by the new plane.
         for record in b.tree.state.records_on(b.tree.parts[b.target]):
             if sections is None:
-                worst = np.maximum(worst, _split_ratio_bounds(record, normal, offsets, clear))
+                for side_ratio in _split_ratio_bounds(record, normal, offsets, clear):
+                    add(every_row, side_ratio)
                 continue
             h = record.points @ normal
             for row, d in enumerate(offsets):
                 for side in (h < d, h >= d):
                     if side.any():
                         keep = record.feasible & side & (np.abs(h - d) >= clear)
-                        worst[row] = max(worst[row], component_ratio(
+                        add(np.array([row]), component_ratio(
                             record.points[side], keep[side], record.cell_area, radius,
                             record.normal))
         if sections is None:
-            return _connector_value(problem, worst)
+            return _connector_value(problem, worst, missing)
         # The new cut's own components: labels are unique across the batch's planes.
         position = _positions(sections.index, b.rows)
         mine = position >= 0
@@ -199,19 +220,19 @@ class Connector(Objective):
         points, feasible = sections.points[mine][order], sections.feasible[mine][order]
         ends = np.cumsum(np.bincount(inverse, minlength=len(labels)))
         for k, (start, end) in enumerate(zip(ends - np.diff(ends, prepend=0), ends)):
-            ratio = component_ratio(points[start:end], feasible[start:end], sections.cell_area,
-                                    radius, normal)
-            worst[rows[k]] = max(worst[rows[k]], ratio)
-        worst[sections.missed[b.rows]] = np.inf    # a component too thin to sample
-        return _connector_value(problem, worst)
+            add(rows[k:k + 1], component_ratio(points[start:end], feasible[start:end],
+                                               sections.cell_area, radius, normal))
+        missing += sections.missed[b.rows]          # a component too thin to sample
+        return _connector_value(problem, worst, missing)
 
     def tree(self, problem, tree):
-        return float(_connector_value(problem, np.array([
-            tree.state.connector_worst_outside(None, tree)]))[0])
+        worst, missing = tree.state.connector_outside(None, tree)
+        return float(_connector_value(problem, np.array([worst]), np.array([missing]))[0])
 
 
 def _split_ratio_bounds(record, normal, offsets, clear):
-    """(m,) lower bounds of the worst A/a of an earlier component split by planes n·x = offsets
+    """Below and above: (m,) lower bounds of the A/a of each side of an earlier component split by
+    planes n·x = offsets
     (the exact values: Connector.batch with sections). Each side's area is exact, by counting;
     its grown hull is at most the whole component's, which is measured once per record. A side
     with no site left is ∞: sites are counted with a little slack, so never wrongly."""
@@ -222,20 +243,21 @@ def _split_ratio_bounds(record, normal, offsets, clear):
     sites_below = np.searchsorted(sites, offsets - clear + slack, side="right")
     sites_above = len(sites) - np.searchsorted(sites, offsets + clear - slack, side="left")
     full = record.grown_area()
-    worst = np.zeros(len(offsets))
+    sides = []
     for count, left in ((below, sites_below), (len(h) - below, sites_above)):
         ratio = np.where(left > 0, count * record.cell_area / full if full > 0 else np.inf,
                          np.inf)
-        worst = np.maximum(worst, np.where(count > 0, ratio, 0.0))
-    return worst
+        sides.append(np.where(count > 0, ratio, 0.0))
+    return sides
 
 
-def _connector_value(problem, worst):
-    """max(A/a − T_c, 0) from the worst ratio; a component without a feasible site (ratio ∞)
-    rejects the cut, or, when connectors may be missing, costs MISSING_CONNECTOR_COST so
-    that cuts leaving every section a connector still win."""
-    missing = np.inf if problem.connectors_required else MISSING_CONNECTOR_COST
-    return np.where(np.isinf(worst), missing, np.maximum(worst - CONNECTOR_RATIO_LIMIT, 0.0))
+def _connector_value(problem, worst, missing):
+    """max(A/a − T_c, 0) from the worst finite ratio (m,), plus for the components without a
+    feasible site (missing (m,) counts): ∞ (the cut is rejected), or, when connectors may be
+    missing, missing_connector_cost each."""
+    cost = np.inf if problem.connectors_required else missing_connector_cost(problem)
+    value = np.maximum(worst - CONNECTOR_RATIO_LIMIT, 0.0)
+    return np.where(missing > 0, value + cost * np.maximum(missing, 1), value)
 
 
 def component_ratio(points, feasible, cell_area, radius, normal):

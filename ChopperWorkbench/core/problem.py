@@ -81,12 +81,8 @@ class Problem:
         self.needs_connector = "connector" in enabled
         self.field = self.symmetry = self.stress = None
         if self.needs_sections:
-            from .fields import DistanceField
-            extent = np.ptp(mesh.bounds, axis=0)
-            # Fine enough to tell a connector's depth in the thinnest wall, within a budget.
-            pitch = min(extent.max() / 160, extent.min() / 24,
-                        (self.connector_radius + self.min_wall) / 3)
-            self.field = DistanceField.from_mesh(mesh, pitch, max_voxels=6_000_000)
+            from .fields import connector_field
+            self.field = connector_field(mesh, self.connector_radius, self.min_wall)
         if "symmetry" in enabled:
             from .symmetry import detect_symmetry
             self.symmetry = detect_symmetry(mesh)

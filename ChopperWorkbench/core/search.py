@@ -60,16 +60,16 @@ class TreeState:
         """The records lying on the boundary of ``part`` (inside its cell, on one of its planes)."""
         return [r for r in self.records if _in_cell(r.centre(), part.cell)]
 
-    def connector_worst_outside(self, target, tree):
-        """The worst A/a among records not on part ``target`` (all records when target is None);
-        ∞ once a cut left a component too thin for any site (no later cut gives it room)."""
-        if self.missed_sections:
-            return np.inf
+    def connector_outside(self, target, tree):
+        """Among the records not on part ``target`` (all records when target is None): (the worst
+        finite A/a, how many components have no site — with those too thin to sample: no later
+        cut gives them room)."""
         skip = set()
         if target is not None:
             skip = {id(r) for r in self.records_on(tree.parts[target])}
-        ratios = [r.ratio for r in self.records if id(r) not in skip]
-        return max(ratios, default=0.0)
+        ratios = np.array([r.ratio for r in self.records if id(r) not in skip] + [0.0])
+        finite = np.isfinite(ratios)
+        return float(ratios[finite].max()), int((~finite).sum()) + self.missed_sections
 
 
 def _in_cell(point, cell, tolerance=1e-6):

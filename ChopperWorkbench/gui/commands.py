@@ -19,7 +19,7 @@ QT_TRANSLATE_NOOP = FreeCAD.Qt.QT_TRANSLATE_NOOP
 # What the chopping pipeline imports. The 0.20 Addon Manager does not install
 # these (trimesh is not on its pip allow-list), so we check them ourselves.
 REQUIRED_PACKAGES = ("numpy", "scipy", "trimesh", "shapely", "networkx", "rtree", "mapbox_earcut",
-                     "manifold3d")
+                     "manifold3d", "edt")
 
 # Command names, in toolbar and menu order.
 COMMANDS = ["Chopper_Chop", "Chopper_PlaceConnectors", "Chopper_Explode", "Chopper_Export"]
