@@ -27,14 +27,22 @@ class Part:
     frame: np.ndarray        # (3, 3) rows: axes of that box
     permutation: int         # printer-axis assignment reaching theta (obb.AXIS_PERMUTATIONS)
     extents: np.ndarray      # (3,) the box's extents along frame, mm
-    obb_frame: np.ndarray    # (3, 3) rows: axes of the part's minimum OBB (candidate normals)
     cell: tuple = ()         # ((normal, offset, side), ...) the BSP cell: side·(n·x − d) ≥ 0
     face_penalty: np.ndarray = None   # (F,) seam penalty of each face
     last_seam: float = 0.0   # ε of the cut that made this part (ε̂ of eq. 8)
+    _obb_frame: np.ndarray = None
 
     @property
     def fits(self):
         return self.theta == 1
+
+    @property
+    def obb_frame(self):
+        """(3, 3) rows: axes of the part's minimum OBB (candidate normals), made when first
+        asked: a part that fits in a known frame is never cut, and its box is ~50 ms on a scan."""
+        if self._obb_frame is None:
+            self._obb_frame = obb.minimum_obb_frame(self.mesh.vertices)
+        return self._obb_frame
 
     def arrays(self):
         """The mesh's arrays as plain numpy, made once: trimesh re-hashes its tracked arrays on
@@ -64,23 +72,30 @@ class Part:
 
     @classmethod
     def from_mesh(cls, mesh, problem, known_frames=(), cell=(), last_seam=0.0):
-        """Measure a mesh: its minimum OBB, and any frames already known to bound it well (the
-        parent's box, the frame the search scored the cut with), keeping whichever gives the
-        smallest Θ, ties broken by box volume (paper §3.2.1)."""
-        printer = problem.printer
-        volume = float(mesh.volume)
+        """Measure a mesh: any frames already known to bound it well (the parent's box, the frame
+        the search scored the cut with) and, unless one of them fits the printer (Θ = 1 is the
+        least), its minimum OBB, keeping whichever gives the smallest Θ, ties broken by box
+        volume (paper §3.2.1)."""
         points = mesh.vertices
         best = None
-        obb_frame = obb.minimum_obb_frame(points)
-        for frame in (obb_frame, *known_frames):
+
+        def consider(frame):
+            nonlocal best
             extents, _ = obb.extents_in_frame(points, frame)
-            t, perm = obb.theta(extents, printer)
+            t, perm = obb.theta(extents, problem.printer)
             key = (int(t), float(np.prod(extents)))
             if best is None or key < best[0]:
                 best = (key, np.asarray(frame, float), int(perm), extents)
+
+        for frame in known_frames:
+            consider(frame)
+        obb_frame = None
+        if best is None or best[0][0] > 1:
+            obb_frame = obb.minimum_obb_frame(points)
+            consider(obb_frame)
         (t, _), frame, perm, extents = best
-        return cls(mesh, volume, t, frame, perm, extents, obb_frame, tuple(cell),
-                   problem.face_penalty(mesh, cell), last_seam)
+        return cls(mesh, float(mesh.volume), t, frame, perm, extents, tuple(cell),
+                   problem.face_penalty(mesh, cell), last_seam, obb_frame)
 
 
 def prepare_mesh(vertices, faces):
