@@ -93,12 +93,15 @@ def _crossings(lo, hi, offsets):
     through a row of vertices still meets the triangles just below it. The number of pairs is the
     total size of the cross-sections, not elements × offsets."""
     first = np.searchsorted(offsets, lo, side="right")
-    last = np.searchsorted(offsets, hi, side="right")
-    count = np.maximum(last - first, 0)
-    element = np.repeat(np.arange(len(lo)), count)
-    run_start = np.repeat(np.cumsum(count) - count, count)
-    j = np.repeat(first, count) + (np.arange(count.sum()) - run_start)
-    return element, j
+    count = np.searchsorted(offsets, hi, side="right") - first
+    element = np.flatnonzero(count > 0)        # most elements cross no plane at all
+    count, first = count[element], first[element]
+    if np.all(count == 1):
+        return element, first
+    # Pair p of element e's run is offset first_e + (p − run start_e).
+    run_start = np.cumsum(count) - count
+    return np.repeat(element, count), np.repeat(first - run_start, count) + \
+        np.arange(int(count.sum()))
 
 
 def _group_extrema(group, values, count):
@@ -118,7 +121,10 @@ def _group_extrema(group, values, count):
 
 
 def _det(a, b, c):
-    return np.einsum("ij,ij->i", a, np.cross(b, c))
+    """det(a, b, c) = a · (b × c) of rows (k, 3), written out: three times np.cross + einsum."""
+    a0, a1, a2, b0, b1, b2, c0, c1, c2 = a[:, 0], a[:, 1], a[:, 2], b[:, 0], b[:, 1], b[:, 2], \
+        c[:, 0], c[:, 1], c[:, 2]
+    return a0 * (b1 * c2 - b2 * c1) + a1 * (b2 * c0 - b0 * c2) + a2 * (b0 * c1 - b1 * c0)
 
 
 @dataclass
@@ -142,13 +148,16 @@ def _triangle_terms(part):
     return cached
 
 
-def _volumes_and_seams(part, normal, heights, offsets):
+def _volumes_and_seams(part, normal, heights, offsets, face_penalty):
     """Volume under each plane n·x = offsets[j], (m,), the penalty-weighted length of the
-    plane's intersection with the surface, (m,), and its segments (Seams)."""
-    mesh, face_penalty = part.arrays(), part.face_penalty
+    plane's intersection with the surface, (m,), with face_penalty (F,) per face, and its
+    segments (Seams)."""
+    mesh = part.arrays()
     vertices, faces = mesh.vertices, mesh.faces
     face_h = heights[faces]                                    # (F, 3)
-    top, bottom = face_h.max(axis=1), face_h.min(axis=1)
+    h0, h1, h2 = face_h[:, 0], face_h[:, 1], face_h[:, 2]     # (faster than max(axis=1))
+    top = np.maximum(np.maximum(h0, h1), h2)
+    bottom = np.minimum(np.minimum(h0, h1), h2)
     # Whole triangles: det(a-o, b-o, c-o) = det(a, b, c) - o·((b-a)×(c-a)), o = d n.
     det0, area_normals = _triangle_terms(part)
     n_dot_area = area_normals @ normal
@@ -187,8 +196,10 @@ def _volumes_and_seams(part, normal, heights, offsets):
     return six_volume / 6.0, seam, segments
 
 
-def _half_extents(vertices, edges, heights, offsets, frames):
-    """Extents (2, m, f, 3) of the below and above halves in each frame."""
+def _half_extents(vertices, heights, offsets, frames, seams):
+    """Extents (2, m, f, 3) of the below and above halves in each frame: the part's vertices on
+    each side, and the cross-section, whose corners are the ends of the ``seams`` segments
+    (every edge the plane crosses ends a segment)."""
     projected = np.einsum("vk,fak->vfa", vertices, frames)     # (V, f, 3)
     order = np.argsort(heights, kind="stable")
     sorted_h, sorted_p = heights[order], projected[order]
@@ -205,15 +216,11 @@ def _half_extents(vertices, edges, heights, offsets, frames):
     below_lo[k == 0], below_hi[k == 0] = np.inf, -np.inf
     above_lo[k == n_vertices], above_hi[k == n_vertices] = np.inf, -np.inf
 
-    ha, hb = heights[edges[:, 0]], heights[edges[:, 1]]
-    edge, j = _crossings(np.minimum(ha, hb), np.maximum(ha, hb), offsets)
-    if len(edge):
-        e0, e1 = edges[edge, 0], edges[edge, 1]
-        t = (offsets[j] - heights[e0]) / (heights[e1] - heights[e0])
-        section = projected[e0] + t[:, None, None] * (projected[e1] - projected[e0])
-        section_lo = np.full(below_lo.shape, np.inf)
-        section_hi = np.full(below_hi.shape, -np.inf)
-        section_lo, section_hi = _group_extrema(j, section, len(offsets))
+    if len(seams.index):
+        corners = np.concatenate([seams.start, seams.end])
+        section = np.einsum("kc,fac->kfa", corners, frames)           # (2k, f, 3)
+        section_lo, section_hi = _group_extrema(np.concatenate([seams.index, seams.index]),
+                                                section, len(offsets))
         below_lo, above_lo = np.minimum(below_lo, section_lo), np.minimum(above_lo, section_lo)
         below_hi, above_hi = np.maximum(below_hi, section_hi), np.maximum(above_hi, section_hi)
     extents = np.stack([below_hi - below_lo, above_hi - above_lo])
@@ -396,11 +403,12 @@ def evaluate_normal(part, normal, settings, sections=True):
     offsets = offsets_along(heights, settings.plane_spacing)
     if len(offsets) == 0:
         return None
-    below, seam, segments = _volumes_and_seams(part, normal, heights, offsets)
+    below, seam, segments = _volumes_and_seams(part, normal, heights, offsets,
+                                                part.seam_penalty(settings))
     volume = np.stack([below, part.volume - below])
     # Two frames: the parent's box (a child often keeps it) and one aligned with the cut.
     frames = np.stack([part.frame, obb.frame_with_axis(normal, mesh.hull)])
-    extents = _half_extents(vertices, mesh.edges_unique, heights, offsets, frames)
+    extents = _half_extents(vertices, heights, offsets, frames, segments)
     thetas, _ = obb.theta(extents, settings.printer)           # (2, m, f)
     best_frame = thetas.argmin(axis=-1)
     theta = np.take_along_axis(thetas, best_frame[..., None], -1)[..., 0]

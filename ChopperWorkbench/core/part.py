@@ -28,13 +28,33 @@ class Part:
     permutation: int         # printer-axis assignment reaching theta (obb.AXIS_PERMUTATIONS)
     extents: np.ndarray      # (3,) the box's extents along frame, mm
     cell: tuple = ()         # ((normal, offset, side), ...) the BSP cell: side·(n·x − d) ≥ 0
-    face_penalty: np.ndarray = None   # (F,) seam penalty of each face
+    face_penalty: np.ndarray = None   # (F,) seam penalty of each face (see seam_penalty)
     last_seam: float = 0.0   # ε of the cut that made this part (ε̂ of eq. 8)
     _obb_frame: np.ndarray = None
 
     @property
     def fits(self):
         return self.theta == 1
+
+    # Parts cut in a search worker come back pickled: the mesh as its arrays, without the
+    # caches (trimesh's and ours), which the next process to need them rebuilds.
+    _CACHES = ("_arrays", "_samples", "_triangle_terms")
+
+    def __getstate__(self):
+        state = {k: v for k, v in self.__dict__.items() if k not in self._CACHES}
+        state["mesh"] = (np.asarray(self.mesh.vertices), np.asarray(self.mesh.faces))
+        return state
+
+    def __setstate__(self, state):
+        vertices, faces = state["mesh"]
+        self.__dict__.update(state, mesh=trimesh.Trimesh(vertices, faces, process=False))
+
+    def seam_penalty(self, problem):
+        """(F,) seam penalty of each face: made with the part when it does not fit (it will be
+        cut), else when first asked (a fitting part is normally never cut)."""
+        if self.face_penalty is None:
+            self.face_penalty = problem.face_penalty(self.mesh, self.cell)
+        return self.face_penalty
 
     @property
     def obb_frame(self):
@@ -95,7 +115,7 @@ class Part:
             consider(obb_frame)
         (t, _), frame, perm, extents = best
         return cls(mesh, float(mesh.volume), t, frame, perm, extents, tuple(cell),
-                   problem.face_penalty(mesh, cell), last_seam, obb_frame)
+                   problem.face_penalty(mesh, cell) if t > 1 else None, last_seam, obb_frame)
 
 
 def prepare_mesh(vertices, faces):

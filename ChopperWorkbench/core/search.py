@@ -126,11 +126,12 @@ def search(mesh, settings, progress=None, should_stop=None):
         if should_stop and should_stop():
             raise Cancelled("search cancelled")
         jobs = [(tree, tree.largest_leaf()) for tree in beam if not tree.done]
-        children, rejections, measured = [], {}, {}
-        for (tree, target), scored in zip(jobs, evaluator.score(jobs)):
-            grown, count = _grow(tree, target, scored, problem, rejections, measured)
+        children, rejections = [], {}
+        for grown, count, rejected in evaluator.step(jobs):
             children += grown
             evaluated += count
+            for name, n in rejected.items():
+                rejections[name] = rejections.get(name, 0) + n
         finished = [tree for tree in beam if tree.done]
         children.sort(key=lambda t: t.score)
         beam = finished + children[:max(settings.beam_width - len(finished), 0)]
@@ -285,16 +286,23 @@ def _cut(tree, target, batch, j, problem):
         return None
     epsilon = batch.seam[j] / problem.d0
     below_id, above_id = max(tree.parts) + 1, max(tree.parts) + 2
-    parts = dict(tree.parts)
+    parts = {}
     for side, (half, number, sign) in enumerate(zip(halves, (below_id, above_id), (BELOW, ABOVE))):
         scored_frame = batch.frames[batch.frame[side, j]]
         cell = part.cell + ((tuple(normal), offset, sign),)
         parts[number] = Part.from_mesh(half, problem, (part.frame, scored_frame), cell, epsilon)
-    leaves = [i for i in tree.leaves if i != target] + [below_id, above_id]
     cut = Cut(target, tuple(normal), offset, below_id, above_id)
-    child = Tree(parts, leaves, tree.cuts + [cut], _next_state(tree, target, batch, j, problem))
+    child = _child(tree, cut, parts[below_id], parts[above_id],
+                   _next_state(tree, target, batch, j, problem))
     child.score, child.scores = objectives.score_tree(problem, child)
     return child
+
+
+def _child(tree, cut, below, above, state, score=0.0, scores=None):
+    """The tree made by ``cut`` of one of the tree's leaves into the parts below and above."""
+    parts = {**tree.parts, cut.below: below, cut.above: above}
+    leaves = [i for i in tree.leaves if i != cut.part] + [cut.below, cut.above]
+    return Tree(parts, leaves, tree.cuts + [cut], state, score, dict(scores or {}))
 
 
 def _next_state(tree, target, batch, j, problem):
@@ -346,48 +354,90 @@ def _record(normal, points, feasible, cell_area, radius):
 
 
 class _Evaluator:
-    """Scores the candidate cuts of one beam step. A part that several trees of the beam must
-    cut (siblings share the parts their parent left alone) is measured once per normal and
-    scored for each of them. With several cores, the normals are spread over processes forked
-    for the step, which see the trees and the problem without pickling them."""
+    """Runs one beam step: scores the candidate cuts of each tree's target part, then grows the
+    best of them into trees. A part that several trees of the beam must cut (siblings share the
+    parts their parent left alone) is measured once per normal and scored for each of them, and
+    its candidates' exact measurements are shared as they are grown. With several cores, the
+    normals, then the parts, are spread over processes forked for the step, which see the
+    trees and the problem without pickling them; grown trees come back as their new parts."""
 
     def __init__(self, problem, should_stop=None):
         self.problem = problem
         self.should_stop = should_stop
         self.workers = max(1, int(problem.settings.workers or os.cpu_count() or 1))
 
-    def score(self, jobs):
-        """jobs: [(tree, target)]. Returns, per job, [(total, counts)] per normal of the part."""
+    def step(self, jobs):
+        """jobs: [(tree, target)]. Returns, per job, ([Tree] grown from it, candidates
+        evaluated, {objective: candidates it rejected})."""
         global _STEP
         groups = {}
         for index, (tree, target) in enumerate(jobs):
             groups.setdefault(id(tree.parts[target]), []).append(index)
+        groups = list(groups.values())
         counts = [len(normals_for(self.problem, tree.parts[target])) for tree, target in jobs]
-        tasks = [(members, k) for members in groups.values() for k in range(counts[members[0]])]
+        tasks = [(members, k) for members in groups for k in range(counts[members[0]])]
         _STEP = (self.problem, jobs, tasks)
         try:
-            done = ([_score_task(i) for i in range(len(tasks))] if self.workers == 1
-                    else self._in_workers(len(tasks)))
+            if self.workers == 1:
+                scored = self._assemble(counts, tasks, [_score_task(i) for i in range(len(tasks))])
+                grown = [_grow_group(m, scored) for m in groups]
+            else:
+                grown = self._in_workers(jobs, counts, tasks, groups)
         finally:
             _STEP = None
-        per_job = [[None] * count for count in counts]
-        for (members, k), scored in zip(tasks, done):
-            for member, value in zip(members, scored):
-                per_job[member][k] = value
+        per_job = [None] * len(jobs)
+        for members, results in zip(groups, grown):
+            for member, result in zip(members, results):
+                per_job[member] = result
         return per_job
 
-    def _in_workers(self, count):
+    @staticmethod
+    def _assemble(counts, tasks, done):
+        """Per job of the tasks, [(total, counts)] per normal of its part, from their results:
+        {job: [...]}."""
+        per_job = {}
+        for (members, k), scored in zip(tasks, done):
+            for member, value in zip(members, scored):
+                per_job.setdefault(member, [None] * counts[member])[k] = value
+        return per_job
+
+    def _in_workers(self, jobs, counts, tasks, groups):
+        """The step in forked workers, group by group: a group's normals are scored in chunks;
+        once they all are, its growing is queued behind the next group's scoring, so that it
+        runs while the other workers still score (the pool takes tasks in order)."""
         import multiprocessing
-        chunks = [c for c in np.array_split(np.arange(count), self.workers * 4) if len(c)]
-        done = []
+        first = np.cumsum([0] + [counts[m[0]] for m in groups])   # group g: first[g:g + 2]
+        per_group = self.workers * 4                               # chunks per group
         with multiprocessing.get_context("fork").Pool(self.workers,
                                                       initializer=_ignore_interrupt) as pool:
-            for chunk in pool.imap(_score_chunk, chunks):
-                if self.should_stop and self.should_stop():
-                    pool.terminate()
-                    raise Cancelled("search cancelled")
-                done += chunk
-        return done
+            def score(g):
+                indices = np.arange(first[g], first[g + 1])
+                return [pool.apply_async(_score_chunk, (c,))
+                        for c in np.array_split(indices, per_group) if len(c)]
+
+            scoring = {0: score(0)}
+            growing = []
+            for g, members in enumerate(groups):
+                if g + 1 < len(groups):
+                    scoring[g + 1] = score(g + 1)
+                done = [value for chunk in scoring.pop(g) for value in self._wait(pool, chunk)]
+                scored = self._assemble(counts, tasks[first[g]:first[g + 1]], done)
+                growing.append(pool.apply_async(_grow_shipped, ((members, scored),)))
+            grown = []
+            for members, result in zip(groups, growing):
+                grown.append([([_child(jobs[member][0], *c) for c in children], count, rejected)
+                              for member, (children, count, rejected)
+                              in zip(members, self._wait(pool, result))])
+        return grown
+
+    def _wait(self, pool, result):
+        """An AsyncResult's value, checking every 0.1 s whether the caller wants to stop."""
+        while not result.ready():
+            result.wait(0.1)
+            if self.should_stop and self.should_stop():
+                pool.terminate()
+                raise Cancelled("search cancelled")
+        return result.get()
 
 
 _STEP = None   # (problem, jobs, tasks) of the step being scored, for forked workers
@@ -412,6 +462,29 @@ def _score_task(index):
 
 def _score_chunk(indices):
     return [_score_task(i) for i in indices]
+
+
+def _grow_group(members, scored):
+    """_grow for the jobs ``members`` (all cutting one part) with their scores ({job: [(total,
+    counts)] per normal}): per member, (trees, candidates evaluated, rejections); the part's
+    measurements are shared."""
+    problem, jobs, _ = _STEP
+    measured, results = {}, []
+    for member in members:
+        tree, target = jobs[member]
+        rejections = {}
+        grown, count = _grow(tree, target, scored[member], problem, rejections, measured)
+        results.append((grown, count, rejections))
+    return results
+
+
+def _grow_shipped(task):
+    """_grow_group in a worker: each tree goes back as what _child needs to rebuild it from
+    its parent, not with all the parent's parts."""
+    results = _grow_group(*task)
+    return [([(c.cuts[-1], c.parts[c.cuts[-1].below], c.parts[c.cuts[-1].above], c.state,
+               c.score, c.scores) for c in grown], count, rejections)
+            for grown, count, rejections in results]
 
 
 def _samples(vertices, count=256):
