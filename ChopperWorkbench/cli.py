@@ -244,9 +244,10 @@ def chop_command(args, say):
                 print(f"chopper: warning: {warning}", file=sys.stderr)
             _check_printer(args, joints, model.size())
             solids = model.solids()
+            loaded = time.perf_counter()
             if len(solids) == 1:
                 reports = [_chop_model(App, model, args, settings, joints, staging, say,
-                                       started)]
+                                       loaded, load_s=loaded - started)]
             else:
                 say(f"{args.input} holds {len(solids)} separate solids: each is chopped on its "
                     "own, into a folder of its own (choose one with --solid N)")
@@ -290,9 +291,10 @@ def chop_command(args, say):
     return EXIT_OK
 
 
-def _chop_model(App, model, args, settings, joints, folder, say, started):
+def _chop_model(App, model, args, settings, joints, folder, say, started, load_s=0.0):
     """Search, place connectors, build the document and write one solid's pieces, its .FCStd
-    and report.json into ``folder``. Returns the report."""
+    and report.json into ``folder``; ``started``: when this solid's chop began, ``load_s``:
+    what reading (and repairing) the input took before. Returns the report."""
     from .cad import document, export
     (sx, sy, sz), volume = model.size()
     kind = "mesh" if model.mesh is not None else "solid"
@@ -333,11 +335,11 @@ def _chop_model(App, model, args, settings, joints, folder, say, started):
         doc_name = export.file_stem(model.label) + ".FCStd"
         doc.saveAs(os.path.join(folder, doc_name))
         exported = time.perf_counter()
-        timings = {"search": searched - started, "connectors": placed - searched,
+        timings = {"load": load_s, "search": searched - started, "connectors": placed - searched,
                    "connector_sites": layout.seconds["sites"],
                    "connector_annealing": layout.seconds["anneal"],
                    "cad": built - placed, "export": exported - built,
-                   "total": exported - started}
+                   "total": load_s + exported - started}
         data = export.report(chop, args.input, files, timings, {
             "document": doc_name, "search": {
                 **search_info, "beam_width": args.beam_width,

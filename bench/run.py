@@ -1,6 +1,7 @@
 """`make bench`: run `chopper chop` on the corpus cases (../shared/corpus/cases.json) and write a
-table per settings: case, triangles searched, parts, objective, search/cad/export seconds, peak
-memory, and the peer's (pychop3d) parts and wall time beside ours.
+table per settings: case, triangles searched, parts, sections left for glue, objective,
+load/search/connectors/cad/export seconds, peak memory, and the peer's (pychop3d) parts and
+wall time beside ours.
 
 - `paper`: the paper's settings and all its objectives (129 + 3 normals, 5 mm, b = 4, connector
   feasibility at the peer's connector size for the case);
@@ -74,8 +75,9 @@ def run_case(case, extra, timeout, workdir):
                    triangles=sum(r["search"]["triangles"] for r in reports),
                    terms=reports[0]["objective"] if len(reports) == 1 else None,
                    solids=len(reports),
-                   **{k: sum(r["timings_s"][k] for r in reports)
-                      for k in ("search", "cad", "export")})
+                   glued=sum(len(r["sections_without_connector"]) for r in reports),
+                   **{k: sum(r["timings_s"].get(k, 0.0) for r in reports)
+                      for k in ("load", "search", "connectors", "cad", "export")})
         row["result"] = "chopped"
     else:
         lines = [l for l in stderr.strip().splitlines() if l.startswith("chopper:")]
@@ -174,9 +176,9 @@ def _cell(row, key, fmt="{:.1f}"):
 
 
 def _table(rows):
-    header = ("| case | triangles | parts (peer) | objective | search s | cad s | export s | "
-              "wall s (peer) | speed-up | peak MB | result |\n"
-              "|---|---|---|---|---|---|---|---|---|---|---|\n")
+    header = ("| case | triangles | parts (peer) | glued | objective | load s | search s | "
+              "connectors s | cad s | export s | wall s (peer) | speed-up | peak MB | result |\n"
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n")
     body = ""
     for r in rows:
         speedup = (f"{r['peer_wall_s'] / r['wall_s']:.0f}×"
@@ -184,7 +186,8 @@ def _table(rows):
         peer_parts = f" ({r['peer_parts']})" if r.get("peer_parts") else ""
         peer_wall = f" ({r['peer_wall_s']:.0f})" if r.get("peer_wall_s") else ""
         body += (f"| {r['case']} | {_cell(r, 'triangles')} | {_cell(r, 'parts')}{peer_parts} | "
-                 f"{_cell(r, 'objective', '{:.4f}')} | {_cell(r, 'search')} | {_cell(r, 'cad')} | "
+                 f"{_cell(r, 'glued')} | {_cell(r, 'objective', '{:.4f}')} | {_cell(r, 'load')} | "
+                 f"{_cell(r, 'search')} | {_cell(r, 'connectors')} | {_cell(r, 'cad')} | "
                  f"{_cell(r, 'export')} | {_cell(r, 'wall_s')}{peer_wall} | {speedup} | "
                  f"{_cell(r, 'peak_mb', '{:.0f}')} | {r['result'][:80]} |\n")
     return header + body

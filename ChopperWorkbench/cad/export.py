@@ -460,7 +460,8 @@ def solids_report(model, input_path, printer, reports, seconds):
                         "connectors": len(data["connectors"]),
                         "sections_without_connector": len(data["sections_without_connector"])}
                        for number, (folder, data) in enumerate(reports, 1)],
-            "timings_s": {**{stage: sum(data["timings_s"][stage] for _, data in reports)
+            "timings_s": {"load": seconds - sum(data["timings_s"]["total"] for _, data in reports),
+                          **{stage: sum(data["timings_s"][stage] for _, data in reports)
                              for stage in ("search", "connectors", "cad", "export")},
                           "total": seconds}}
 
