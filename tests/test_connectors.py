@@ -94,6 +94,30 @@ def test_interfering_pairs_match_brute_force():
     assert len(found - expected) <= 2           # only borderline pairs may differ
 
 
+def test_interfering_pairs_by_plane_match_the_general_search():
+    """With a label per cut (its sites stand on it, pegs either way, dowels both ways), the
+    pairs are the same as without: labels only narrow the candidates."""
+    rng = np.random.default_rng(5)
+    normals = [np.array([0.0, 0.0, 1.0]), np.array([1.0, 1.0, 0.0]) / np.sqrt(2)]
+    positions, axes, plane = [], [], []
+    for label, normal in enumerate(normals):
+        helper = np.cross(normal, [0.3, 0.5, 0.8])
+        u = helper / np.linalg.norm(helper)
+        v = np.cross(normal, u)
+        grid = rng.uniform(-30, 30, (300, 2))
+        positions.append(grid[:, :1] * u + grid[:, 1:] * v + 2.0 * label * normal)
+        axes.append(np.where(rng.random((300, 1)) < 0.5, 1.0, -1.0) * normal)
+        plane.append(np.full(300, label))
+    positions, axes, plane = np.vstack(positions), np.vstack(axes), np.concatenate(plane)
+    depth = rng.uniform(4, 12, len(positions))
+    reach = np.stack([np.where(rng.random(len(positions)) < 0.3, -depth, 0.0), depth], axis=1)
+    envelope = rng.uniform(1, 4, len(positions))
+    general = connectors.interfering_pairs(positions, axes, reach, envelope)
+    grouped = connectors.interfering_pairs(positions, axes, reach, envelope, plane=plane)
+    assert len(general) > 100 and any(plane[a] != plane[b] for a, b in general)
+    assert {tuple(p) for p in general} == {tuple(p) for p in grouped}
+
+
 def test_layout_is_deterministic_and_keeps_no_interfering_pair():
     mesh, plan = box((300, 100, 60)), two_cut_plan()
     settings = ConnectorSettings(seed=7)

@@ -29,8 +29,9 @@ def _inputs(positions, component, radius, area, interferes):
     radius = np.asarray(radius, float).reshape(-1)
     area = np.asarray(area, float).reshape(-1)
     rc = np.minimum(COVER_FACTOR * radius, 0.5 * np.sqrt(area))
-    pairs = np.asarray(interferes, int).reshape(-1, 2)
-    pairs = np.unique(np.sort(pairs, axis=1), axis=0)
+    pairs = np.sort(np.asarray(interferes, np.int64).reshape(-1, 2), axis=1)
+    key = np.unique(pairs[:, 0] * max(len(positions), 1) + pairs[:, 1])   # sorted, as rows
+    pairs = np.column_stack([key // max(len(positions), 1), key % max(len(positions), 1)])
     pairs = pairs[pairs[:, 0] != pairs[:, 1]]   # a site does not interfere with itself
     return positions, component, area, rc, pairs
 
@@ -70,10 +71,11 @@ class _State:
         self.rc = rc.tolist()
         self.lim = (4 * rc * rc).tolist()           # (2 r_C)²: pairs closer than this overlap
         self.cover = (math.pi * rc * rc).tolist()
-        self.adj = [[] for _ in range(n)]
-        for a, b in pairs.tolist():
-            self.adj[a].append(b)
-            self.adj[b].append(a)
+        # Each site's interfering sites (built with numpy: 680k pairs took 0.7 s in a loop).
+        source = np.concatenate([pairs[:, 0], pairs[:, 1]])
+        target = np.concatenate([pairs[:, 1], pairs[:, 0]])[np.argsort(source, kind="stable")]
+        ends = np.cumsum(np.bincount(source, minlength=n))
+        self.adj = [a.tolist() for a in np.split(target, ends[:-1])] if n else []
         self.members = [[] for _ in range(g)]       # chosen sites of each component
         self.c = [0.0] * g
         self.hits = [0] * n                         # chosen sites interfering with each site

@@ -177,7 +177,8 @@ def layout(mesh, plan, settings, printer=None, field=None, margin=0.0):
     hole = np.where(dowel, settings.hole_radius(radius[owner], "dowel"),
                     settings.hole_radius(radius[owner], "pentagon"))
     envelope = hole + 0.5 * settings.min_wall
-    pairs = interfering_pairs(positions, axes, reach, envelope)
+    pairs = interfering_pairs(positions, axes, reach, envelope,
+                              plane=np.array([c.cut for c in components])[owner])
     area = np.array([c.area for c in components])
     chosen = anneal.place(positions, owner, radius, area, pairs, seed=settings.seed)
     connectors, dowel_room = [], []
@@ -537,10 +538,14 @@ def _depth(field, cell, points):
     return depth
 
 
-def interfering_pairs(positions, axes, reach, envelope):
+def interfering_pairs(positions, axes, reach, envelope, plane=None):
     """Pairs (p, 2) of sites whose connectors would overlap: each occupies the capsule around
-    its axis from reach[:, 0] to reach[:, 1] (mm along the axis from the base) with radius
-    ``envelope`` (half a wall included, so two touching envelopes leave one wall between)."""
+    its axis from reach[:, 0] to reach[:, 1] (mm along the axis from the base, which it
+    includes) with radius ``envelope`` (half a wall included, so two touching envelopes leave
+    one wall between). ``plane`` (n,) int, optional: a label per site, such that the sites of
+    one label stand on one plane along its normal (one cut's sites): two of them overlap only
+    when their bases are nearer than their envelopes together, which needs far fewer
+    candidates (24k sites of the bunny: 5.7M candidates without, 3 s)."""
     n = len(positions)
     if n < 2:
         return np.empty((0, 2), int)
@@ -549,12 +554,37 @@ def interfering_pairs(positions, axes, reach, envelope):
     middle = 0.5 * (start + end)
     half = 0.5 * np.linalg.norm(end - start, axis=1)
     bound = 2 * float((half + envelope).max())
-    pairs = cKDTree(middle).query_pairs(bound, output_type="ndarray")
+    if plane is None:
+        pairs = cKDTree(middle).query_pairs(bound, output_type="ndarray")
+    else:
+        pairs = _candidate_pairs(positions, axes, middle, np.asarray(plane), bound,
+                                 2 * float(envelope.max()))
     if not len(pairs):
         return np.empty((0, 2), int)
     i, j = pairs[:, 0], pairs[:, 1]
     distance = segment_distance(start[i], end[i], start[j], end[j])
     return pairs[distance < envelope[i] + envelope[j]]
+
+
+def _candidate_pairs(positions, axes, middle, plane, bound, base_bound):
+    """Pairs (p, 2), i < j, that may overlap: of one plane, bases within ``base_bound``
+    (checked: their axes parallel and their bases on one plane across them, else as below);
+    of two planes, capsule middles within ``bound``."""
+    groups = [np.flatnonzero(plane == label) for label in np.unique(plane)]
+    trees = [cKDTree(middle[g]) for g in groups]
+    found = []
+    for a, g in enumerate(groups):
+        axis = axes[g[0]]
+        standing = (np.abs(np.abs(axes[g] @ axis) - 1.0).max() < 1e-9
+                    and np.ptp(positions[g] @ axis) < 1e-6 * (1.0 + np.abs(positions[g]).max()))
+        local = (cKDTree(positions[g]).query_pairs(base_bound, output_type="ndarray")
+                 if standing else trees[a].query_pairs(bound, output_type="ndarray"))
+        found.append(g[local])
+        for b in range(a + 1, len(groups)):
+            near = trees[a].sparse_distance_matrix(trees[b], bound, output_type="ndarray")
+            found.append(np.column_stack([g[near["i"]], groups[b][near["j"]]]))
+    pairs = np.concatenate(found + [np.empty((0, 2), int)]).astype(int)
+    return np.sort(pairs, axis=1)
 
 
 def segment_distance(p0, p1, q0, q1):
