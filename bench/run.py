@@ -6,7 +6,8 @@ wall time beside ours.
 - `paper`: the paper's settings and all its objectives (129 + 3 normals, 5 mm, b = 4, connector
   feasibility at the peer's connector size for the case);
 - `peer`: each case at the settings pychop3d was run with (its beam width, plane spacing,
-  connector size and 25 normals), for the speed comparison.
+  connector size and 25 normals), for the speed comparison; each run --repeat times (3),
+  the run of median wall time kept.
 Each case runs in its own process (peak memory is that run's own, from wait4's rusage) with a
 time limit. Also plots search time against triangles and against beam width (log-log PNG).
 
@@ -125,6 +126,8 @@ def main():
     parser.add_argument("--timeout", type=float, default=900)
     parser.add_argument("--beam-widths", nargs="*", type=int, default=[1, 2, 4, 8])
     parser.add_argument("--beam-case", default="cow.obj")   # several beam steps
+    parser.add_argument("--repeat", type=int, default=3,
+                        help="runs of each peer-settings case (seconds each): the median is kept")
     args = parser.parse_args()
     with open(os.path.join(CORPUS, "cases.json")) as f:
         cases = json.load(f)["cases"]
@@ -137,7 +140,9 @@ def main():
             for case in cases:
                 if settings == "peer" and case.get("pychop3d", {}).get("parts") is None:
                     continue  # no peer figure to compare with
-                row = run_case(case, settings_args(case, settings), args.timeout, workdir)
+                runs = args.repeat if settings == "peer" else 1
+                row = _median_run([run_case(case, settings_args(case, settings), args.timeout,
+                                            workdir) for _ in range(runs)])
                 rows.append(row)
                 print(settings, _line(row), flush=True)
             tables[settings] = rows
@@ -163,6 +168,13 @@ def main():
         json.dump({"tables": tables, "beam": beam}, f, indent=1)
     _plot(tables.get("paper", []), beam, os.path.join(args.out, "scaling.png"))
     print(f"written to {args.out}/results.md, results.json, scaling.png")
+
+
+def _median_run(rows):
+    """The run of median wall time (the machine is shared: one run can be slow), with every
+    run's wall time kept in ``wall_runs_s``."""
+    ordered = sorted(rows, key=lambda r: r["wall_s"])
+    return dict(ordered[(len(ordered) - 1) // 2], wall_runs_s=[r["wall_s"] for r in rows])
 
 
 def _line(row):
