@@ -160,12 +160,13 @@ def _volumes_and_seams(part, normal, heights, offsets, face_penalty):
     bottom = np.minimum(np.minimum(h0, h1), h2)
     # Whole triangles: det(a-o, b-o, c-o) = det(a, b, c) - o·((b-a)×(c-a)), o = d n.
     det0, area_normals = _triangle_terms(part)
-    n_dot_area = area_normals @ normal
-    order = np.argsort(top)
-    cum_det = np.concatenate([[0.0], np.cumsum(det0[order])])
-    cum_area = np.concatenate([[0.0], np.cumsum(n_dot_area[order])])
-    whole = np.searchsorted(top[order], offsets, side="left")    # triangles with top < d
-    six_volume = cum_det[whole] - offsets * cum_area[whole]
+    # A triangle whose top is below plane j counts whole for every plane from j on: binned by
+    # the first such plane and summed up the bins (linear, where sorting the tops was not).
+    first_above = np.searchsorted(offsets, top, side="right")
+    m = len(offsets)
+    cum_det = np.cumsum(np.bincount(first_above, det0, minlength=m + 1))[:m]
+    cum_area = np.cumsum(np.bincount(first_above, area_normals @ normal, minlength=m + 1))[:m]
+    six_volume = cum_det - offsets * cum_area
     seam = np.zeros(len(offsets))
     segments = Seams(np.empty(0, int), np.empty((0, 3)), np.empty((0, 3)), np.empty(0, int),
                      np.empty(0, int))
@@ -201,20 +202,16 @@ def _half_extents(vertices, heights, offsets, frames, seams):
     each side, and the cross-section, whose corners are the ends of the ``seams`` segments
     (every edge the plane crosses ends a segment)."""
     projected = np.einsum("vk,fak->vfa", vertices, frames)     # (V, f, 3)
-    order = np.argsort(heights, kind="stable")
-    sorted_h, sorted_p = heights[order], projected[order]
-    lo_run = np.minimum.accumulate(sorted_p, axis=0)
-    hi_run = np.maximum.accumulate(sorted_p, axis=0)
-    lo_tail = np.minimum.accumulate(sorted_p[::-1], axis=0)[::-1]
-    hi_tail = np.maximum.accumulate(sorted_p[::-1], axis=0)[::-1]
-    k = np.searchsorted(sorted_h, offsets, side="right")      # vertices with h <= d
-    below_lo, below_hi = lo_run[np.maximum(k - 1, 0)], hi_run[np.maximum(k - 1, 0)]
-    n_vertices = len(sorted_h)
-    above_lo = lo_tail[np.minimum(k, n_vertices - 1)]
-    above_hi = hi_tail[np.minimum(k, n_vertices - 1)]
-    # A half with no vertex of its own still holds the cross-section: start it empty.
-    below_lo[k == 0], below_hi[k == 0] = np.inf, -np.inf
-    above_lo[k == n_vertices], above_hi[k == n_vertices] = np.inf, -np.inf
+    # Vertices binned between the planes: bin b lies below planes b, b+1, … (h <= d) and above
+    # the others; each half's vertex extremes are running extremes over the bins. A half with
+    # no vertex of its own starts empty (±inf): it still holds the cross-section.
+    m = len(offsets)
+    bin_lo, bin_hi = _group_extrema(np.searchsorted(offsets, heights, side="left"), projected,
+                                    m + 1)
+    below_lo = np.minimum.accumulate(bin_lo, axis=0)[:m]
+    below_hi = np.maximum.accumulate(bin_hi, axis=0)[:m]
+    above_lo = np.minimum.accumulate(bin_lo[::-1], axis=0)[::-1][1:]
+    above_hi = np.maximum.accumulate(bin_hi[::-1], axis=0)[::-1][1:]
 
     if len(seams.index):
         corners = np.concatenate([seams.start, seams.end])
@@ -364,11 +361,13 @@ def _fragile(part, normal, offsets, settings):
     points, point_normals = part.surface_samples()
     along = point_normals @ normal
     vertex_h = arrays.vertices @ normal
-    edge_h = vertex_h[arrays.edges]
-    higher = np.zeros(len(vertex_h), bool)
+    edges = arrays.edges_unique
+    edge_h = vertex_h[edges]
+    up, down = edge_h[:, 1] > edge_h[:, 0], edge_h[:, 1] < edge_h[:, 0]
+    higher = np.zeros(len(vertex_h), bool)                          # has a higher neighbour
     lower = np.zeros(len(vertex_h), bool)
-    higher[arrays.edges[edge_h[:, 1] > edge_h[:, 0], 0]] = True   # has a higher neighbour
-    lower[arrays.edges[edge_h[:, 1] < edge_h[:, 0], 0]] = True
+    higher[edges[up, 0]] = higher[edges[down, 1]] = True
+    lower[edges[down, 0]] = lower[edges[up, 1]] = True
     fragile = np.zeros(len(offsets), bool)
     for sign, facing, extreme in ((1, along > settings.fragility_normal, ~higher),
                                   (-1, along < -settings.fragility_normal, ~lower)):

@@ -14,8 +14,6 @@ class MeshArrays:
     faces: np.ndarray               # (F, 3)
     edges_unique: np.ndarray        # (E, 2)
     faces_unique_edges: np.ndarray  # (F, 3) edge i of a face joins its corners i and i+1
-    edges: np.ndarray               # (3F, 2) directed, both ways round every face
-    vertex_normals: np.ndarray      # (V, 3)
     hull: np.ndarray                # (H, 3) convex hull vertices
 
 
@@ -78,7 +76,7 @@ class Part:
             cached = self._arrays = MeshArrays(
                 np.asarray(mesh.vertices).copy(), np.asarray(mesh.faces).copy(),
                 np.asarray(mesh.edges_unique).copy(), np.asarray(mesh.faces_unique_edges).copy(),
-                np.asarray(mesh.edges).copy(), np.asarray(mesh.vertex_normals).copy(), hull)
+                hull)
         return cached
 
     def surface_samples(self, count=4000):
