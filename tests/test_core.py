@@ -177,3 +177,20 @@ def test_lazy_sections_give_the_same_plan_as_measuring_every_normal(model, monke
     eager = search(mesh, settings)
     assert lazy.to_dict() == eager.to_dict()
     assert len(lazy.cuts) >= 2
+
+
+def test_worker_processes_give_the_plan_of_one_process():
+    """With two workers, parts are scored and grown in forked processes and the grown trees
+    come back pickled as their new parts: the plan is the one a single process finds."""
+    from ChopperWorkbench.core.connectors import ConnectorSettings
+    from ChopperWorkbench.core.objectives import default_weights
+    mesh = trimesh.creation.capsule(450, 60, count=[24, 24])
+    mesh.apply_transform(trimesh.transformations.rotation_matrix(0.4, (1, 1, 0)))
+    mesh = prepare_mesh(mesh.vertices, mesh.faces)
+    plans = [search(mesh, SearchSettings(printer=(200, 200, 200), beam_width=3, plane_spacing=10,
+                                         normal_count=25, workers=workers,
+                                         weights=default_weights(True),
+                                         **ConnectorSettings(radius=5, min_radius=5).search_room()))
+             for workers in (1, 2)]
+    assert len(plans[0].cuts) >= 2
+    assert plans[0].to_dict() == plans[1].to_dict()
