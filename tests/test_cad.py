@@ -273,6 +273,23 @@ def test_a_sphere_patch_cut_by_planes_is_measured_by_its_real_extent(App):
     assert np.all(high - low <= true + 0.6)           # and a tight one (2 × 0.25 mm chord)
 
 
+def test_precise_volume_of_a_perforated_plate_anywhere(App):
+    """Planar faces are integrated exactly and only curved ones meshed (meshing a plate with
+    990 holes whole took minutes and 6 GB), about the shape's centre: the same volume for the
+    plate turned and moved a metre away."""
+    import Part
+    from ChopperWorkbench.cad import shapes
+    holes = [Part.makeCylinder(2, 20, App.Vector(10 + 10 * i, 10 + 10 * j, -5))
+             for i in range(8) for j in range(4)]
+    plate = Part.makeBox(100, 50, 10).cut(Part.makeCompound(holes)).Solids[0]
+    exact = 100 * 50 * 10 - 32 * np.pi * 4 * 10
+    moved = plate.copy()
+    moved.rotate(App.Vector(0, 0, 0), App.Vector(1, 2, 3), 37)
+    moved.translate(App.Vector(800, -500, 1000))
+    for shape in (plate, moved):
+        assert shapes.precise_volume(shape) == pytest.approx(exact, rel=2e-5)
+
+
 def test_volumes_add_up_by_either_measurement_unless_material_is_lost(App):
     """Regressions (make fuzz): a fine tessellation of a cylindrical shell united with a ball is
     1.8e-4 short (OCC right, by the volume integrated by hand); on a ball with a cone and a

@@ -56,21 +56,33 @@ def tessellate_faces(shape, deflection, angular=0.35):
 
 
 def precise_volume(shape):
-    """Volume (mm³) by the divergence theorem on a fine tessellation. OCC's Shape.Volume
-    (BRepGProp) is off by up to 4e-4 relative on some trimmed faces (corpus:
+    """Volume (mm³) by the divergence theorem, about the centre of the shape's box: each planar
+    face exactly, (p − c)·n × its area / 3, and the curved faces on a fine tessellation. OCC's
+    Shape.Volume (BRepGProp) is off by up to 4e-4 relative on some trimmed faces (corpus:
     trimesh_featuretype.step's B-spline face; a ball with a cone and a pocket, found by make
-    fuzz); this converges there to < 1e-6, but was itself 1.8e-4 short on a cylinder shell united
-    with a ball, where OCC was right (checked against the volume integrated by hand). So
-    anything that must add up is checked by both (volumes_add_up). Seconds on a large curved
-    piece, so the last results are kept, for the very same shape (isSame)."""
+    fuzz); this agrees there with a tessellation of the whole to 3e-6, but the whole tessellated
+    was itself 1.8e-4 short on a cylinder shell united with a ball, where OCC was right
+    (checked against the volume integrated by hand). So anything that must add up is checked by
+    both (volumes_add_up). Planar faces are not meshed: meshing a plate with 990 holes whole
+    took minutes and 6 GB. The last results are kept, for the very same shape (isSame)."""
     key = shape.hashCode()
     for known, volume in _PRECISE_VOLUMES.get(key, ()):
         if known.isSame(shape):
             return volume
-    deflection = max(1e-3, shape.BoundBox.DiagonalLength * 1e-5)
-    vertices, faces = tessellate(shape, deflection, angular=0.05)
-    a, b, c = (vertices[faces[:, i]] for i in range(3))
-    volume = float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+    centre = shape.BoundBox.Center
+    volume, curved = 0.0, []
+    for face in shape.Faces:
+        if isinstance(face.Surface, Part.Plane):
+            u0, u1, v0, v1 = face.ParameterRange
+            normal = face.normalAt(0.5 * (u0 + u1), 0.5 * (v0 + v1))   # outward, as oriented
+            volume += (face.Vertexes[0].Point - centre).dot(normal) * face.Area / 3.0
+        else:
+            curved.append(face)
+    if curved:
+        deflection = max(1e-3, shape.BoundBox.DiagonalLength * 1e-5)
+        vertices, faces = tessellate(Part.Compound(curved), deflection, angular=0.05)
+        a, b, c = (vertices[faces[:, i]] - np.array(centre) for i in range(3))
+        volume += float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
     if len(_PRECISE_VOLUMES) > 512:
         _PRECISE_VOLUMES.clear()
     _PRECISE_VOLUMES.setdefault(key, []).append((shape, volume))
