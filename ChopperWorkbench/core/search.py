@@ -261,7 +261,8 @@ ROWS_BEFORE_WHOLE_NORMAL = 3
 
 def _measured(measured, part, k, j, normals, problem):
     """Candidate j of ``part``'s normal k as a batch of one, with its section, made once per
-    step (the workers keep only scores: the normal is measured again here, without sections).
+    step (the scoring keeps only scores: the normal is measured again where it is grown,
+    without sections).
     A normal many of whose candidates are wanted (loose bounds: sparse connector sites) gets
     its sections measured at once."""
     key = (id(part), int(k), int(j))
@@ -440,7 +441,7 @@ class _Evaluator:
         return result.get()
 
 
-_STEP = None   # (problem, jobs, tasks) of the step being scored, for forked workers
+_STEP = None   # (problem, jobs, tasks) of the step being run, for forked workers
 
 
 def _ignore_interrupt():
