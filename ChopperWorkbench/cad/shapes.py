@@ -37,8 +37,9 @@ def search_deflection(shape):
 
 
 def tessellate(shape, deflection, angular=0.35):
-    """Closed triangle mesh of the shape: (vertices (n, 3) mm, faces (m, 3) int). Meshes a copy:
-    OCC would otherwise store the triangulation in the caller's shape (the user's model)."""
+    """Triangle mesh of the shape (closed for a solid; faces keep their orientation):
+    (vertices (n, 3) mm, faces (m, 3) int). Meshes a copy: OCC would otherwise store the
+    triangulation in the caller's shape (the user's model)."""
     vertices, faces, _ = tessellate_faces(shape, deflection, angular)
     return vertices, faces
 

@@ -156,10 +156,8 @@ def layout(mesh, plan, settings, printer=None, field=None, margin=0.0):
         return Layout(components, [], {"sites": 0.0, "anneal": 0.0}, settings.kind != "none")
     if field is None:
         from .fields import connector_field
-        # The search's field (search_room): the smallest connector's socket and wall.
-        field = connector_field(mesh, settings.hole_radius(min(settings.min_radius,
-                                                               settings.radius)),
-                                settings.min_wall)
+        room = settings.search_room()      # the field the search used: same socket and wall
+        field = connector_field(mesh, room["connector_radius"], room["min_wall"])
     boxes = (_leaf_boxes(mesh, plan) if printer is not None and settings.kind == "pentagon"
              else None)
     sites = [_sites(plan, c, settings, field, margin, boxes, printer) for c in components]
