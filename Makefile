@@ -7,7 +7,7 @@ SYSTEM_PYTHON ?= /usr/bin/python3
 VENV := .venv
 STAMP := $(VENV)/.installed
 
-.PHONY: setup system demo test bench bench-connectors bench-limits corpus fuzz clean
+.PHONY: setup system demo test test-freecad1 bench bench-connectors bench-limits corpus fuzz clean
 
 setup: system $(STAMP)
 
@@ -31,6 +31,11 @@ demo: setup
 
 test: setup
 	$(VENV)/bin/python -m pytest -q -ra
+
+# The same suite on FreeCAD 1.0 (Python 3.13, OCC 7.8), in a Debian 13 root built with
+# debootstrap on first use and reused after (FREECAD1_ROOT; tools/freecad1_lane.sh). Needs root.
+test-freecad1:
+	tools/freecad1_lane.sh
 
 bench: setup
 	$(VENV)/bin/pip install -q matplotlib

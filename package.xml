@@ -22,15 +22,18 @@
   <depend type="internal">Part</depend>
   <depend type="internal">Mesh</depend>
   <depend type="internal">MeshPart</depend>
-  <!-- The 0.20 Addon Manager ignores these (and pip-installs only allow-listed
-       names), so the workbench itself reports what is missing at start-up. -->
+  <!-- The same list as pyproject.toml's dependencies, in its order (tests/test_dependencies.py
+       compares them; optional = a requirement with an environment marker there). The 0.20
+       Addon Manager ignores these (and pip-installs only allow-listed names), so the
+       workbench itself reports what is missing at start-up. -->
   <depend type="python">numpy</depend>
   <depend type="python">scipy</depend>
   <depend type="python">trimesh</depend>
   <depend type="python">shapely</depend>
+  <depend type="python">mapbox-earcut</depend>
   <depend type="python">networkx</depend>
   <depend type="python">rtree</depend>
-  <depend type="python">mapbox-earcut</depend>
   <depend type="python">manifold3d</depend>
+  <depend type="python">edt</depend>
   <depend type="python" optional="true">embreex</depend>
 </package>

@@ -12,12 +12,11 @@ import sys
 import tempfile
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from bench.run import CORPUS, ROOT, run_case  # noqa: E402
+from bench.run import ROOT, corpus_cases, run_case  # noqa: E402
 
 
 def cases():
-    with open(os.path.join(CORPUS, "cases.json")) as f:
-        corpus = [c for c in json.load(f)["cases"] if c["file"].startswith("step/")]
+    corpus = [c for c in corpus_cases() if c["file"].startswith("step/")]
     sample = {"file": os.path.join(ROOT, "samples", "shelf_bracket.step"), "scale": 1,
               "printer_mm": [200, 200, 200], "expect": "chop"}
     return corpus + [sample]

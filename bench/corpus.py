@@ -16,7 +16,7 @@ import sys
 import tempfile
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from bench.run import CORPUS, ROOT, run_case, solid_reports  # noqa: E402
+from bench.run import ROOT, corpus_cases, run_case, solid_reports  # noqa: E402
 from tools import verify  # noqa: E402
 
 def run(case, timeout, workdir):
@@ -77,9 +77,7 @@ def main():
     args = parser.parse_args()
     from ChopperWorkbench.cad.freecad import ensure_freecad
     ensure_freecad()
-    with open(os.path.join(CORPUS, "cases.json")) as f:
-        cases = [c for c in json.load(f)["cases"]
-                 if not args.only or any(s in c["file"] for s in args.only)]
+    cases = [c for c in corpus_cases() if not args.only or any(s in c["file"] for s in args.only)]
     rows = []
     with tempfile.TemporaryDirectory() as workdir:
         for case in cases:

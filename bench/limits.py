@@ -15,7 +15,7 @@ import sys
 import tempfile
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from bench.run import CORPUS, ROOT, run_case  # noqa: E402
+from bench.run import CORPUS, ROOT, corpus_cases, run_case  # noqa: E402
 
 BUNNY_SCALE = 3211.3
 
@@ -48,6 +48,7 @@ def main():
     parser.add_argument("--out", default=os.path.join(ROOT, "bench"))
     parser.add_argument("--timeout", type=float, default=3600)
     args = parser.parse_args()
+    corpus_cases()                  # the one-line exit when the corpus is not there
     from ChopperWorkbench.cad.freecad import ensure_freecad
     ensure_freecad()
     rows = []

@@ -23,7 +23,17 @@ import tempfile
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-CORPUS = os.path.join(ROOT, "..", "shared", "corpus")
+CORPUS = os.environ.get("CHOPPER_CORPUS") or os.path.join(ROOT, "..", "shared", "corpus")
+
+
+def corpus_cases():
+    """The cases of the corpus's cases.json; exits in one line when the corpus is not there."""
+    path = os.path.join(CORPUS, "cases.json")
+    if not os.path.isfile(path):
+        sys.exit(f"bench: no corpus at {os.path.abspath(CORPUS)} (cases.json and its models, "
+                 "beside the repository as ../shared/corpus); put it there or set CHOPPER_CORPUS")
+    with open(path) as f:
+        return json.load(f)["cases"]
 
 
 def settings_args(case, settings):
@@ -129,8 +139,7 @@ def main():
     parser.add_argument("--repeat", type=int, default=3,
                         help="runs of each peer-settings case (seconds each): the median is kept")
     args = parser.parse_args()
-    with open(os.path.join(CORPUS, "cases.json")) as f:
-        cases = json.load(f)["cases"]
+    cases = corpus_cases()
     if args.only:
         cases = [c for c in cases if any(s in c["file"] for s in args.only)]
     tables = {}

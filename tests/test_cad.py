@@ -325,7 +325,11 @@ def test_volumes_add_up_by_either_measurement_unless_material_is_lost(App):
              - common)
     measured = shapes.volumes(shape)
     assert measured[0] == pytest.approx(exact, rel=1e-6)
-    assert abs(measured[1] - exact) > 1e-4 * exact
+    # The tessellated measure is off by more than the check's 1e-4 with OCC 7.6 (1.8e-4;
+    # 7.0e-5 with OCC 7.8), but never by more than the bound of its chord error: each check
+    # below must hold whichever measurement is off.
+    assert abs(measured[1] - exact) <= shapes.precise_volume_error(shape)
+    assert shapes.precise_volume_error(shape) < 1e-3 * exact
     sys.path.insert(0, os.path.dirname(__file__))
     from test_fuzz import build
     pocketed = build("minus(union(union(minus(ball(92.5, (0, 0, 0)), ball(89.1, (0, 0, 0)), "

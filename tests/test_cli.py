@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from conftest import ROOT, corpus_case
+from conftest import ROOT, model_case
 from tools import verify
 
 
@@ -29,7 +29,7 @@ def read_back(out, App, printer):
 
 def test_allowed_missing_connectors_exit_0_with_one_warning(tmp_path, App):
     """The corpus runs (test_corpus.py) use defaults; this is the flag that accepts glue."""
-    case = corpus_case("moon_wrench.stl")
+    case = model_case("moon_wrench.stl")
     out = tmp_path / "out"
     code, stdout, stderr = chopper(case["path"], "--scale", case["scale"], "--printer",
                                    "200x200x200", "--out", out, "--allow-missing-connectors")
@@ -42,7 +42,7 @@ def test_allowed_missing_connectors_exit_0_with_one_warning(tmp_path, App):
 
 
 def test_glue_only_pieces_hold_exactly_the_input(tmp_path, App):
-    case = corpus_case("Bunny-LowPoly.stl")
+    case = model_case("Bunny-LowPoly.stl")
     out = tmp_path / "glued"
     code, _, stderr = chopper(case["path"], "--scale", case["scale"], "--printer", "200x200x200",
                               "--out", out, "--connector", "none", "--quiet")
@@ -55,7 +55,7 @@ def test_glue_only_pieces_hold_exactly_the_input(tmp_path, App):
 def test_thin_model_is_chopped_glued_and_exits_2_with_the_way_out(tmp_path, App):
     """6 mm thick: no 2 mm peg has 1.2 mm walls in it. The pieces are written, complete and
     checked, the sections left for glue are listed, and the run says so in one line, exit 2."""
-    case = corpus_case("moon_wrench.stl")
+    case = model_case("moon_wrench.stl")
     out = tmp_path / "o"
     code, _, stderr = chopper(case["path"], "--scale", case["scale"], "--printer", "200x200x200",
                               "--out", out)
@@ -89,7 +89,7 @@ def test_dowel_pins_are_written_where_they_go(suffix, tmp_path, App):
 
 
 def test_model_that_fits_gives_one_piece_and_no_cuts(tmp_path, App):
-    case = corpus_case("moon_wrench.stl")
+    case = model_case("moon_wrench.stl")
     code, _, stderr = chopper(case["path"], "--printer", "300x300x300", "--out", tmp_path / "o",
                               "--quiet")
     assert code == 0, stderr
@@ -142,8 +142,8 @@ endsolid open
     (lambda d: _write(d / "open.stl", OPEN_STL), "200x200x200", "flat sheet"),
     (lambda d: _write(d / "junk.step", "ISO-10303-21;\nthis is not step\n"), "200x200x200",
      "could not read"),
-    (lambda d: corpus_case("moon_wrench.stl")["path"], "200x0x200", "more than 0 mm"),
-    (lambda d: corpus_case("moon_wrench.stl")["path"], "200x200", "not a printer size"),
+    (lambda d: model_case("moon_wrench.stl")["path"], "200x0x200", "more than 0 mm"),
+    (lambda d: model_case("moon_wrench.stl")["path"], "200x200", "not a printer size"),
 ])
 def test_bad_input_gives_one_line_exit_2_and_no_output(make_input, printer, message, tmp_path):
     out = tmp_path / "out"
@@ -182,7 +182,7 @@ def test_step_with_no_solid_is_refused(tmp_path, App):
 
 
 def test_output_folder_with_files_is_refused_unless_overwrite(tmp_path, App):
-    case = corpus_case("moon_wrench.stl")
+    case = model_case("moon_wrench.stl")
     out = tmp_path / "o"
     out.mkdir()
     (out / "keep.txt").write_text("mine")

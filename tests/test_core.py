@@ -1,5 +1,9 @@
 """The search core on synthetic meshes: no FreeCAD here."""
 
+import glob
+import os
+import tempfile
+
 import numpy as np
 import pytest
 import trimesh
@@ -10,7 +14,7 @@ from ChopperWorkbench.core.normals import uniform_normals
 from ChopperWorkbench.core.part import Part, cut_mesh, prepare_mesh
 from ChopperWorkbench.core.plan import ABOVE, BELOW, Plan
 from ChopperWorkbench.core.problem import Problem
-from ChopperWorkbench.core.search import SearchSettings, search
+from ChopperWorkbench.core.search import SearchSettings, default_start_method, search
 
 # The objectives of the first issue only: part count and utilization.
 BASIC = {"part": 1.0, "util": 0.05}
@@ -180,17 +184,22 @@ def test_lazy_sections_give_the_same_plan_as_measuring_every_normal(model, monke
 
 
 def test_worker_processes_give_the_plan_of_one_process():
-    """With two workers, parts are scored and grown in forked processes and the grown trees
-    come back pickled as their new parts: the plan is the one a single process finds."""
+    """With two workers, parts are scored and grown in worker processes, forked for each step
+    or spawned once (the problem pickled to them, each step read from a file), and the grown
+    trees come back pickled as their new parts: the plan is the one a single process finds."""
     from ChopperWorkbench.core.connectors import ConnectorSettings
     from ChopperWorkbench.core.objectives import default_weights
     mesh = trimesh.creation.capsule(450, 60, count=[24, 24])
     mesh.apply_transform(trimesh.transformations.rotation_matrix(0.4, (1, 1, 0)))
     mesh = prepare_mesh(mesh.vertices, mesh.faces)
+    # fork only where it is the default: Python 3.12+ warns that forking with threads may
+    # deadlock, and spawn must give the same plan there
+    runs = [(1, None), (2, "spawn")] + ([(2, "fork")] if default_start_method() == "fork" else [])
     plans = [search(mesh, SearchSettings(printer=(200, 200, 200), beam_width=3, plane_spacing=10,
-                                         normal_count=25, workers=workers,
+                                         normal_count=25, workers=workers, start_method=method,
                                          weights=default_weights(True),
                                          **ConnectorSettings(radius=5, min_radius=5).search_room()))
-             for workers in (1, 2)]
+             for workers, method in runs]
     assert len(plans[0].cuts) >= 2
-    assert plans[0].to_dict() == plans[1].to_dict()
+    assert all(plan.to_dict() == plans[0].to_dict() for plan in plans[1:])
+    assert not glob.glob(os.path.join(tempfile.gettempdir(), "chopper-step-*"))   # removed

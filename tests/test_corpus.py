@@ -1,10 +1,10 @@
 """Corpus cases through `chopper chop` with default settings (only the case's --scale and
---printer), each output checked by tools/verify.py. CI runs the cases that take under ~15 s
-here; `make corpus` runs all of them (bench/corpus.md)."""
+--printer), each output checked by tools/verify.py: the quick ones, whose models are kept in
+tests/data; `make corpus` runs all of them from ../shared/corpus (bench/corpus.md)."""
 
 import pytest
 
-from conftest import corpus_case
+from conftest import flat_sheet, model_case
 from test_cli import chopper, read_back
 
 # Default-settings wall time on this 2-core machine (bench/corpus.md), seconds.
@@ -14,8 +14,8 @@ QUICK = {"Bunny-LowPoly.stl": 5, "bent_arm.stl": 3, "bracket.stl": 12, "loop_hin
 
 
 @pytest.mark.parametrize("name", sorted(QUICK))
-def test_corpus_case_chops_with_default_settings(name, tmp_path, App):
-    case = corpus_case(name)
+def test_model_case_chops_with_default_settings(name, tmp_path, App):
+    case = model_case(name)
     printer = tuple(float(v) for v in case["printer_mm"])
     out = tmp_path / "out"
     code, stdout, stderr = chopper(case["path"], "--scale", case["scale"], "--printer",
@@ -52,10 +52,9 @@ def reopened(App, path, report):
         App.closeDocument(doc.Name)
 
 
-def test_a_flat_sheet_in_the_corpus_is_refused_in_one_line(tmp_path):
-    case = corpus_case("alligator.obj")
+def test_a_flat_sheet_is_refused_in_one_line(tmp_path):
     out = tmp_path / "out"
-    code, _, stderr = chopper(case["path"], "--scale", case["scale"], "--printer", "200x200x200",
+    code, _, stderr = chopper(flat_sheet(tmp_path / "sheet.obj"), "--printer", "200x200x200",
                               "--out", out)
     assert code == 2 and len(stderr.strip().splitlines()) == 1
     assert "flat sheet" in stderr and not out.exists()

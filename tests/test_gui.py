@@ -24,6 +24,7 @@ from pathlib import Path
 
 import pytest
 
+from conftest import dependency_site_packages
 from tools import freecad_gui
 
 REPO = Path(__file__).resolve().parents[1]
@@ -263,10 +264,8 @@ def test_chop_with_dependencies(bare, tmp_path):
     if bare_result["missing"]:
         # Provide them where the hint says: link a site-packages folder that has
         # them (the project's venv, built for FreeCAD's Python version).
-        py = bare_result["python"]
-        site = Path(os.environ.get("CHOPPER_GUI_SITE_PACKAGES",
-                                   REPO / ".venv" / "lib" / ("python" + py) / "site-packages"))
-        if not site.is_dir():
+        site = dependency_site_packages(bare_result["python"])
+        if site is None or not site.is_dir():
             pytest.skip("FreeCAD lacks %s and there is no %s to provide them"
                         % (", ".join(bare_result["missing"]), site))
         # packages_dir is <user data>/AdditionalPythonPackages[/pyXY]: same place here.

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 
+from conftest import dependency_site_packages
 from tools import freecad_gui
 
 REPO = Path(__file__).resolve().parents[1]
@@ -193,9 +194,7 @@ def _packages():
     put the dependencies: AdditionalPythonPackages, in a pyXY subfolder from 0.21 on."""
     from ChopperWorkbench.cad.freecad import ensure_freecad
     major, minor = (int(v) for v in ensure_freecad().Version()[:2])
-    py = "%d.%d" % sys.version_info[:2]
-    site = Path(os.environ.get("CHOPPER_GUI_SITE_PACKAGES",
-                               REPO / ".venv" / "lib" / ("python" + py) / "site-packages"))
+    site = dependency_site_packages()
     if not site.is_dir():
         pytest.fail("no site-packages with the dependencies at %s (make the venv, or set "
                     "CHOPPER_GUI_SITE_PACKAGES)" % site)

@@ -9,6 +9,7 @@ spacing, one worker)."""
 import json
 import os
 import resource
+import shutil
 import signal
 import subprocess
 import sys
@@ -16,7 +17,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import ROOT, corpus_case
+from conftest import ROOT, model_case
 from test_cli import chopper, read_back
 
 FAST = ("--beam-width", "1", "--plane-spacing", "20", "--workers", "1")
@@ -150,7 +151,7 @@ def test_empty_file(name, tmp_path):
 
 
 def test_truncated_step(tmp_path):
-    data = open(corpus_case("trimesh_featuretype.step")["path"], "rb").read()
+    data = open(model_case("trimesh_featuretype.step")["path"], "rb").read()
     path = tmp_path / "half.step"
     path.write_bytes(data[:len(data) // 2])
     out = tmp_path / "out"
@@ -537,16 +538,28 @@ def small_disk(tmp_path):
             subprocess.run(["umount", "-l", str(disk)])
 
 
+@pytest.fixture(scope="module")
+def step_output_bytes(small_step, tmp_path_factory):
+    """What the chop of small_step writes, in bytes (the installed OCC sets the STEP sizes)."""
+    out = tmp_path_factory.mktemp("whole") / "out"
+    code, _, stderr = run(small_step, out, *PRINTER, *FAST)
+    assert code == 0, stderr
+    return sum(f.stat().st_size for f in out.rglob("*") if f.is_file())
+
+
 @pytest.mark.parametrize("kind", ["stl", "step"])
-def test_disk_full_mid_export(kind, small_box, small_step, small_disk):
-    if kind == "stl":       # mesh pieces are small: leave room for them, not for the document
-        stat = os.statvfs(small_disk)
+def test_disk_full_mid_export(kind, small_box, small_step, small_disk, request):
+    # mesh pieces are small: room for them, not for the document; a chop of the STEP box:
+    # room for half of what it writes
+    room = 24_000 if kind == "stl" else request.getfixturevalue("step_output_bytes") // 2
+    free = shutil.disk_usage(small_disk).free
+    if free > room:
         with open(small_disk / "filler", "wb") as f:
-            f.write(b"\0" * (stat.f_bavail * stat.f_frsize - 24_000))
-    # a STEP piece with its connectors is over 100 kB: the second does not fit
+            f.write(b"\0" * (free - room))
+    made = os.listdir(small_disk)
     path = small_box if kind == "stl" else small_step
     out = small_disk / "out"
     result = run(path, out, *PRINTER, *FAST)
     assert_refused(result, out, "no space left", str(out), "free some space")
     assert "step 1:" in result[1]
-    assert sorted(os.listdir(small_disk)) == (["filler"] if kind == "stl" else [])
+    assert sorted(os.listdir(small_disk)) == made

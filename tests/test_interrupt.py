@@ -6,16 +6,16 @@ import subprocess
 import sys
 import time
 
-from conftest import ROOT, corpus_case
+from conftest import ROOT, model_case
 
 
 def test_ctrl_c_mid_search_leaves_nothing(tmp_path):
-    case = corpus_case("cow.obj")               # a search of a good many steps
+    case = model_case("Bunny-LowPoly.stl")     # 60 beam steps for this printer
     out = tmp_path / "out"
     before = open(case["path"], "rb").read()
     process = subprocess.Popen(
         [sys.executable, "-m", "ChopperWorkbench.cli", "chop", case["path"], "--scale",
-         str(case["scale"]), "--printer", "60x60x60", "--out", str(out)],
+         str(case["scale"]), "--printer", "50x50x50", "--out", str(out)],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         start_new_session=True,                 # its own process group, like a terminal's job
         # and, like a foreground job, Ctrl-C not ignored: a test run started in the background

@@ -1,25 +1,42 @@
 """Mesh repair, cutting a Plan with manifold3d, and writing the pieces: no FreeCAD here."""
 
 import itertools
-import os
 import time
 
 import numpy as np
 import pytest
+import manifold3d
 import trimesh
 
-from conftest import CORPUS
+from conftest import flat_sheet
 from ChopperWorkbench.core import meshcut
 from ChopperWorkbench.core.plan import Cut, Plan
 
-manifold3d = pytest.importorskip("manifold3d")
+
+def open_scan(holes=((0.0, 0.0, -1.0, 0.08), (0.8, 0.0, 0.5, 0.02), (0.0, -0.7, 0.6, 0.015))):
+    """A scan-like surface, as a scanner leaves it: a lumpy closed body of 20,480 triangles
+    (radius 40-60 mm) with holes where it was not seen, each (direction x, y, z, size) a cap of
+    size / 2 of the surface cut away around that direction (the first, at the bottom, like the Stanford bunny's base)."""
+    sphere = trimesh.creation.icosphere(5)
+    u = sphere.vertices
+    radius = 50 + 6 * np.sin(3 * u[:, 0]) * np.cos(2 * u[:, 1]) + 4 * np.sin(5 * u[:, 2])
+    centres = sphere.triangles_center / np.linalg.norm(sphere.triangles_center, axis=1)[:, None]
+    keep = np.ones(len(sphere.faces), bool)
+    for *direction, size in holes:
+        direction = np.asarray(direction) / np.linalg.norm(direction)
+        keep &= centres @ direction < 1 - size
+    return trimesh.Trimesh(u * radius[:, None], sphere.faces[keep], process=False)
 
 
-def corpus_mesh(name):
-    path = os.path.join(CORPUS, "meshes", name)
-    if not os.path.isfile(path):
-        pytest.fail(f"corpus mesh {name} missing: ../shared/corpus must sit beside the repository")
-    return trimesh.load(path, force="mesh")
+def open_bodies():
+    """Two overlapping open bodies in one file, as some downloaded models are: a lumpy ball with
+    a hole, and a ring through its side (a handle), open where it was cut off."""
+    body = open_scan(holes=((0.0, 0.0, 1.0, 0.03),))
+    handle = trimesh.creation.torus(30, 8, major_sections=48, minor_sections=16)
+    handle.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, (1, 0, 0)))
+    handle.apply_translation((55, 0, 0))
+    handle = trimesh.Trimesh(handle.vertices, handle.faces[handle.triangles_center[:, 0] < 80])
+    return trimesh.util.concatenate([body, handle])
 
 
 def box(extents=(40.0, 30.0, 20.0), centre=(0.0, 0.0, 0.0)):
@@ -131,8 +148,8 @@ def test_repair_rejects_an_open_surface_with_a_huge_hole():
         meshcut.repair(bowl)
 
 
-def test_repair_closes_the_stanford_bunny():
-    bunny = corpus_mesh("stanford-bunny.obj")
+def test_repair_closes_an_open_scan():
+    bunny = open_scan()
     assert not bunny.is_watertight
     start = time.perf_counter()
     mesh, changes = meshcut.repair(bunny)
@@ -143,14 +160,13 @@ def test_repair_closes_the_stanford_bunny():
     assert any(c.startswith("filled") for c in changes), changes
 
 
-def test_repair_rejects_the_flat_alligator():
+def test_repair_rejects_a_flat_sheet(tmp_path):
     with pytest.raises(ValueError, match="flat sheet"):
-        meshcut.repair(corpus_mesh("alligator.obj"))
+        meshcut.repair(trimesh.load(flat_sheet(tmp_path / "sheet.obj"), force="mesh"))
 
 
-@pytest.mark.parametrize("name", ["teapot.obj", "suzanne.obj"])
-def test_open_multi_body_models_are_repaired_into_one_solid(name):
-    mesh, changes = meshcut.repair(corpus_mesh(name))
+def test_open_multi_body_models_are_repaired_into_one_solid():
+    mesh, changes = meshcut.repair(open_bodies())
     assert_solid(mesh)
     assert len(mesh.split(only_watertight=False)) == 1
     assert any(c.startswith("filled") for c in changes)
@@ -184,9 +200,9 @@ def test_cut_pieces_of_a_box():
     assert union.volume() == pytest.approx(solid.volume, rel=1e-12)
 
 
-def test_cut_pieces_of_the_bunny_keep_the_volume_to_double_precision():
-    bunny, _ = meshcut.repair(corpus_mesh("stanford-bunny.obj"))
-    bunny.apply_scale(1000)     # m to mm, as the corpus case does
+def test_cut_pieces_of_a_repaired_scan_keep_the_volume_to_double_precision():
+    bunny, _ = meshcut.repair(open_scan())
+    bunny.apply_scale(3.7)      # coordinates that are not round numbers
     c = bunny.bounds.mean(axis=0)
     slant = np.array([0.3, 0.9, 0.1]) / np.linalg.norm([0.3, 0.9, 0.1])
     plan = Plan([Cut(0, (1.0, 0.0, 0.0), c[0], 1, 2), Cut(1, (0.0, 1.0, 0.0), c[1], 3, 4),

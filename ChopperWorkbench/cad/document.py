@@ -248,20 +248,25 @@ def remove_chop(chop):
         source.ViewObject.Visibility = True
 
 
+def _members(chop, kind):
+    """The chop's objects of a feature class, by Name. Objects deleted but kept for undo stay
+    in InList on FreeCAD 1.0 with Name None: they are not the chop's any more."""
+    live = (chop.Document.getObject(o.Name) if o.Name else None for o in chop.InList)
+    found = {o.Name: o for o in live if o is not None and _is(o, kind)}
+    return [found[name] for name in sorted(found)]
+
+
 def connectors_of(chop):
-    found = {o.Name: o for o in chop.InList if _is(o, features.Connector)}.values()
-    return sorted(found, key=lambda o: o.Name)
+    return _members(chop, features.Connector)
 
 
 def pieces_of(chop):
     """The chop's Piece objects in plan order."""
-    found = {o.Name: o for o in chop.InList if _is(o, features.Piece)}.values()
-    return sorted(found, key=lambda o: o.Name)
+    return _members(chop, features.Piece)
 
 
 def planes_of(chop):
-    found = {o.Name: o for o in chop.InList if _is(o, features.CutPlane)}.values()
-    return sorted(found, key=lambda o: o.Name)
+    return _members(chop, features.CutPlane)
 
 
 def default_settings(joints, printer=(200.0, 200.0, 200.0)):

@@ -9,7 +9,6 @@ import errno
 import json
 import os
 import re
-import resource
 import shutil
 import tempfile
 import zipfile
@@ -139,12 +138,11 @@ def _write_problem(error, folder, destination, guess=True):
             guess and (isinstance(error, IncompleteFile) or folder in str(error))):
         return None     # not a failure to write there (a FreeCAD or OCC writer names its file)
     try:
-        stat = os.statvfs(folder)
-        free = stat.f_bavail * stat.f_frsize
+        free = shutil.disk_usage(folder).free
     except OSError:
         free = None
-    limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
-    limited = limit != resource.RLIM_INFINITY
+    limit = _file_size_limit()
+    limited = limit is not None
     largest = max((os.path.getsize(os.path.join(folder, n)) for n in _files(folder)),
                   default=0) if guess else 0
     if code == errno.EDQUOT:
@@ -162,6 +160,17 @@ def _write_problem(error, folder, destination, guess=True):
         return (f"file too large for the file system of {destination}; choose an --out folder "
                 "on another file system")
     return None
+
+
+def _file_size_limit():
+    """This process's file size limit in bytes (ulimit -f), or None: unlimited, or a platform
+    without such limits (Windows has no `resource` module)."""
+    try:
+        import resource
+    except ImportError:
+        return None
+    limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+    return None if limit == resource.RLIM_INFINITY else limit
 
 
 class IncompleteFile(RuntimeError):

@@ -1,36 +1,102 @@
-"""Find FreeCAD's Python modules when we run outside FreeCAD (command line, pytest)."""
+"""Find FreeCAD's Python modules when we run outside FreeCAD (command line, pytest).
 
+Two things are needed: the folder holding the compiled module (FreeCAD.so; FreeCAD.pyd on
+Windows) on sys.path, and the Python halves of the modules we use (Mod/Part: PartEnums,
+BOPTools; Mod/Mesh, …). FreeCAD adds the latter itself only when it is started as FreeCAD, and
+from 1.0 on `Part.makeCompound` imports PartEnums, crashing the process where Mod/Part is
+missing. $FREECAD_LIB names the library folder of an install found nowhere else."""
+
+import glob
 import os
 import sys
 
-# Where distributions put FreeCAD.so: Debian/Ubuntu's freecad-python3, then other common layouts.
-_CANDIDATE_LIBS = ("/usr/lib/freecad-python3/lib", "/usr/lib/freecad/lib", "/usr/local/lib/freecad/lib",
-                   "/usr/share/freecad/lib", "/opt/freecad/lib")
+# The Mod folders whose Python files our code (and the C++ modules it calls) import.
+_MODULES = ("Part", "Mesh", "MeshPart", "Import")
 
 
 class FreeCADMissing(ImportError):
     pass
 
 
+def _library_candidates():
+    """Folders that may hold FreeCAD's compiled module, in the order they are tried: Debian and
+    Ubuntu (0.20 and 1.x), other Linux layouts, a FreeCAD AppImage run or extracted ($APPDIR),
+    conda, macOS' app bundle and Windows' installer."""
+    found = [os.environ.get("FREECAD_LIB", "")]
+    found += ["/usr/lib/freecad-python3/lib", "/usr/lib/freecad/lib", "/usr/local/lib/freecad/lib",
+              "/usr/share/freecad/lib", "/opt/freecad/lib"]
+    if os.environ.get("APPDIR"):
+        found += [os.path.join(os.environ["APPDIR"], "usr", "lib")]
+    for prefix in (os.environ.get("CONDA_PREFIX"), sys.prefix):
+        if prefix:
+            found += [os.path.join(prefix, "lib"), os.path.join(prefix, "Library", "bin")]
+    for apps in ("/Applications", os.path.expanduser("~/Applications")):
+        found += sorted(glob.glob(os.path.join(apps, "FreeCAD*.app", "Contents", "Resources",
+                                               "lib")), reverse=True)
+    for key in ("ProgramFiles", "ProgramW6432", "LOCALAPPDATA"):
+        if os.environ.get(key):
+            base = os.environ[key]
+            found += sorted(glob.glob(os.path.join(base, "FreeCAD*", "bin")) +
+                            glob.glob(os.path.join(base, "Programs", "FreeCAD*", "bin")),
+                            reverse=True)     # the newest version first
+    return [folder for folder in found if folder]
+
+
+def _holds_freecad(folder):
+    return any(os.path.isfile(os.path.join(folder, name))
+               for name in ("FreeCAD.so", "FreeCAD.pyd"))
+
+
+def _mod_folders(FreeCAD):
+    """Where this install keeps its Mod folder: beside its home or resource folder (AppImage,
+    conda, macOS, Windows), or in the distribution's share folder (Debian and Ubuntu put the
+    library in /usr/lib/freecad-python3/lib and Mod in /usr/share/freecad)."""
+    homes = [FreeCAD.getHomePath()]
+    if hasattr(FreeCAD, "getResourceDir"):
+        homes.append(FreeCAD.getResourceDir())
+    library = os.path.dirname(os.path.abspath(FreeCAD.__file__))
+    homes += [os.path.dirname(library), os.path.join(library, "..", "..", "..", "share", "freecad"),
+              os.path.join(library, "..", "share", "freecad"), "/usr/share/freecad"]
+    folders = []
+    for home in homes:
+        mod = os.path.realpath(os.path.join(home, "Mod"))
+        if os.path.isdir(mod) and mod not in folders:
+            folders.append(mod)
+    return folders
+
+
+def _add_modules(FreeCAD):
+    """Put the Mod folders of _MODULES on sys.path (at the end: nothing of ours is shadowed)."""
+    present = {os.path.realpath(p) for p in sys.path if p}
+    for mod in _mod_folders(FreeCAD):
+        for name in _MODULES:
+            folder = os.path.join(mod, name)
+            if os.path.isdir(folder) and folder not in present:
+                sys.path.append(folder)
+                present.add(folder)
+        if os.path.isdir(os.path.join(mod, "Part")):
+            return      # one install's Mod is enough; others may be of another version
+
+
 def ensure_freecad():
-    """Import FreeCAD (and Part), adding its library folder to sys.path if needed.
-    $FREECAD_LIB names the folder explicitly. Returns the FreeCAD module."""
+    """Import FreeCAD (and Part), adding its library and Mod folders to sys.path if needed.
+    Returns the FreeCAD module."""
     try:
         import FreeCAD
-        return FreeCAD
     except ImportError:
-        pass
-    candidates = [os.environ["FREECAD_LIB"]] if os.environ.get("FREECAD_LIB") else []
-    for folder in candidates + list(_CANDIDATE_LIBS):
-        if os.path.isfile(os.path.join(folder, "FreeCAD.so")):
-            sys.path.append(folder)
-            break
+        for folder in _library_candidates():
+            if _holds_freecad(folder):
+                sys.path.append(folder)
+                if hasattr(os, "add_dll_directory"):    # Windows: the DLLs beside FreeCAD.pyd
+                    os.add_dll_directory(folder)
+                break
     try:
         import FreeCAD
+        _add_modules(FreeCAD)
         import Part  # noqa: F401  (loads OCC; fails early if the install is broken)
     except ImportError as error:
         raise FreeCADMissing(
             "FreeCAD's Python modules were not found; install FreeCAD (Debian/Ubuntu: "
             "apt-get install freecad-python3) or set FREECAD_LIB to the folder holding "
-            f"FreeCAD.so ({error})") from None
+            f"FreeCAD.so, or FreeCAD.pyd on Windows ({error})") from None
     return FreeCAD

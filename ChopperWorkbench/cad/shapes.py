@@ -80,8 +80,8 @@ def precise_volume(shape):
         else:
             curved.append(face)
     if curved:
-        deflection = max(1e-3, shape.BoundBox.DiagonalLength * 1e-5)
-        vertices, faces = tessellate(Part.Compound(curved), deflection, angular=0.05)
+        vertices, faces = tessellate(Part.Compound(curved), _volume_deflection(shape),
+                                     angular=0.05)
         a, b, c = (vertices[faces[:, i]] - np.array(centre) for i in range(3))
         volume += float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
     if len(_PRECISE_VOLUMES) > 512:
@@ -91,6 +91,18 @@ def precise_volume(shape):
 
 
 _PRECISE_VOLUMES = {}     # Shape.hashCode() → [(shape, volume)]
+
+
+def _volume_deflection(shape):
+    """The chord error (mm) of precise_volume's tessellation of curved faces."""
+    return max(1e-3, shape.BoundBox.DiagonalLength * 1e-5)
+
+
+def precise_volume_error(shape):
+    """A bound (mm³) on precise_volume's error: the curved faces' area × the chord error of
+    their tessellation (what lies between a surface and its chords is no thicker than that)."""
+    curved = sum(f.Area for f in shape.Faces if not isinstance(f.Surface, Part.Plane))
+    return curved * _volume_deflection(shape)
 
 
 def volumes(shape):

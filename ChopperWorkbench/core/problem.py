@@ -34,6 +34,7 @@ class SearchSettings:
     density: float = 1.24e-9                # tonne/mm³ (PLA)
     youngs_modulus: float = 3500.0          # MPa (PLA)
     workers: int = 0                        # processes for the normals; 0 = all cores
+    start_method: str = None                # "fork" or "spawn"; None: search.default_start_method
 
     def validate(self):
         if len(self.printer) != 3 or min(self.printer) <= 0:

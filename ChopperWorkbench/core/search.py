@@ -2,6 +2,9 @@
 
 import heapq
 import os
+import pickle
+import sys
+import tempfile
 import time
 from dataclasses import dataclass, field, replace
 
@@ -119,28 +122,31 @@ def search(mesh, settings, progress=None, should_stop=None):
     max_steps = 4 * root.theta + 50  # each step adds a part; far past any sensible count
     step = 0
     evaluator = _Evaluator(problem, should_stop)
-    while not all(tree.done for tree in beam):
-        step += 1
-        if step > max_steps:
-            raise SearchError(f"no plan after {max_steps} cuts; try a larger printer volume")
-        if should_stop and should_stop():
-            raise Cancelled("search cancelled")
-        jobs = [(tree, tree.largest_leaf()) for tree in beam if not tree.done]
-        children, rejections = [], {}
-        for grown, count, rejected in evaluator.step(jobs):
-            children += grown
-            evaluated += count
-            for name, n in rejected.items():
-                rejections[name] = rejections.get(name, 0) + n
-        finished = [tree for tree in beam if tree.done]
-        children.sort(key=lambda t: t.score)
-        beam = finished + children[:max(settings.beam_width - len(finished), 0)]
-        if not beam:
-            raise SearchError(_rejection_advice(problem, rejections))
-        if progress:
-            progress(Progress(step, [(t.score, len(t.leaves),
-                                      sum(t.parts[i].fits for i in t.leaves)) for t in beam],
-                              evaluated, time.perf_counter() - started))
+    try:
+        while not all(tree.done for tree in beam):
+            step += 1
+            if step > max_steps:
+                raise SearchError(f"no plan after {max_steps} cuts; try a larger printer volume")
+            if should_stop and should_stop():
+                raise Cancelled("search cancelled")
+            jobs = [(tree, tree.largest_leaf()) for tree in beam if not tree.done]
+            children, rejections = [], {}
+            for grown, count, rejected in evaluator.step(jobs):
+                children += grown
+                evaluated += count
+                for name, n in rejected.items():
+                    rejections[name] = rejections.get(name, 0) + n
+            finished = [tree for tree in beam if tree.done]
+            children.sort(key=lambda t: t.score)
+            beam = finished + children[:max(settings.beam_width - len(finished), 0)]
+            if not beam:
+                raise SearchError(_rejection_advice(problem, rejections))
+            if progress:
+                progress(Progress(step, [(t.score, len(t.leaves),
+                                          sum(t.parts[i].fits for i in t.leaves)) for t in beam],
+                                  evaluated, time.perf_counter() - started))
+    finally:
+        evaluator.close()
     best = min(beam, key=lambda t: t.score)
     return Plan(cuts=list(best.cuts), leaves=list(best.leaves),
                 objective={"total": best.score, **best.scores},
@@ -359,13 +365,22 @@ class _Evaluator:
     best of them into trees. A part that several trees of the beam must cut (siblings share the
     parts their parent left alone) is measured once per normal and scored for each of them, and
     its candidates' exact measurements are shared as they are grown. With several cores, the
-    normals, then the parts, are spread over processes forked for the step, which see the
-    trees and the problem without pickling them; grown trees come back as their new parts."""
+    normals, then the parts, are spread over worker processes (default_start_method): forked
+    for the step, they see the trees and the problem without pickling; spawned, they are given
+    the problem once per search and read each step from a file. Grown trees come back as their
+    new parts."""
 
     def __init__(self, problem, should_stop=None):
         self.problem = problem
         self.should_stop = should_stop
         self.workers = max(1, int(problem.settings.workers or os.cpu_count() or 1))
+        self.start_method = problem.settings.start_method or default_start_method()
+        self._pool = None           # spawned workers, kept for the whole search
+
+    def close(self):
+        if self._pool is not None:
+            self._pool.terminate()
+            self._pool = None
 
     def step(self, jobs):
         """jobs: [(tree, target)]. Returns, per job, ([Tree] grown from it, candidates
@@ -403,32 +418,50 @@ class _Evaluator:
         return per_job
 
     def _in_workers(self, jobs, counts, tasks, groups):
-        """The step in forked workers, group by group: a group's normals are scored in chunks;
-        once they all are, its growing is queued behind the next group's scoring, so that it
-        runs while the other workers still score (the pool takes tasks in order)."""
+        """The step in worker processes, group by group: a group's normals are scored in
+        chunks; once they all are, its growing is queued behind the next group's scoring, so
+        that it runs while the other workers still score (the pool takes tasks in order)."""
+        if self.start_method == "fork":
+            # workers forked for the step inherit it (_STEP) without pickling
+            with self._new_pool(initializer=_ignore_interrupt) as pool:
+                return self._run_groups(pool, None, jobs, counts, tasks, groups)
+        if self._pool is None:      # spawned once per search, each given the problem once
+            self._pool = self._new_pool(initializer=_start_worker, initargs=(self.problem,))
+        handle, path = tempfile.mkstemp(prefix="chopper-step-", suffix=".pickle")
+        try:
+            with os.fdopen(handle, "wb") as f:    # the step, read once by each worker
+                pickle.dump((jobs, tasks), f, protocol=pickle.HIGHEST_PROTOCOL)
+            return self._run_groups(self._pool, path, jobs, counts, tasks, groups)
+        finally:
+            os.remove(path)
+
+    def _new_pool(self, **kwargs):
         import multiprocessing
+        return multiprocessing.get_context(self.start_method).Pool(self.workers, **kwargs)
+
+    def _run_groups(self, pool, step_file, jobs, counts, tasks, groups):
         first = np.cumsum([0] + [counts[m[0]] for m in groups])   # group g: first[g:g + 2]
         per_group = self.workers * 4                               # chunks per group
-        with multiprocessing.get_context("fork").Pool(self.workers,
-                                                      initializer=_ignore_interrupt) as pool:
-            def score(g):
-                indices = np.arange(first[g], first[g + 1])
-                return [pool.apply_async(_score_chunk, (c,))
-                        for c in np.array_split(indices, per_group) if len(c)]
 
-            scoring = {0: score(0)}
-            growing = []
-            for g, members in enumerate(groups):
-                if g + 1 < len(groups):
-                    scoring[g + 1] = score(g + 1)
-                done = [value for chunk in scoring.pop(g) for value in self._wait(pool, chunk)]
-                scored = self._assemble(counts, tasks[first[g]:first[g + 1]], done)
-                growing.append(pool.apply_async(_grow_shipped, ((members, scored),)))
-            grown = []
-            for members, result in zip(groups, growing):
-                grown.append([([_child(jobs[member][0], *c) for c in children], count, rejected)
-                              for member, (children, count, rejected)
-                              in zip(members, self._wait(pool, result))])
+        def score(g):
+            indices = np.arange(first[g], first[g + 1])
+            return [pool.apply_async(_in_step, (step_file, _score_chunk, c))
+                    for c in np.array_split(indices, per_group) if len(c)]
+
+        scoring = {0: score(0)}
+        growing = []
+        for g, members in enumerate(groups):
+            if g + 1 < len(groups):
+                scoring[g + 1] = score(g + 1)
+            done = [value for chunk in scoring.pop(g) for value in self._wait(pool, chunk)]
+            scored = self._assemble(counts, tasks[first[g]:first[g + 1]], done)
+            growing.append(pool.apply_async(_in_step, (step_file, _grow_shipped,
+                                                       (members, scored))))
+        grown = []
+        for members, result in zip(groups, growing):
+            grown.append([([_child(jobs[member][0], *c) for c in children], count, rejected)
+                          for member, (children, count, rejected)
+                          in zip(members, self._wait(pool, result))])
         return grown
 
     def _wait(self, pool, result):
@@ -437,11 +470,40 @@ class _Evaluator:
             result.wait(0.1)
             if self.should_stop and self.should_stop():
                 pool.terminate()
+                self._pool = None
                 raise Cancelled("search cancelled")
         return result.get()
 
 
-_STEP = None   # (problem, jobs, tasks) of the step being run, for forked workers
+_STEP = None   # (problem, jobs, tasks) of the step being run: inherited by forked workers
+_STEP_FILE = None   # in a spawned worker: the file _STEP's jobs and tasks were read from
+_PROBLEM = None     # in a spawned worker: the search's problem
+
+
+def default_start_method():
+    """How worker processes start. fork is cheapest (workers inherit the step) and safe on
+    Linux before Python 3.12; from 3.12 Python warns, rightly, that forking a process with
+    threads (numpy's BLAS threads) may deadlock, and macOS and Windows have no safe fork: there
+    workers are spawned, once per search, and read each step from a file."""
+    if sys.platform.startswith("linux") and sys.version_info < (3, 12):
+        return "fork"
+    return "spawn"
+
+
+def _start_worker(problem):
+    global _PROBLEM
+    _ignore_interrupt()
+    _PROBLEM = problem
+
+
+def _in_step(step_file, function, *args):
+    """Run a step's task in a worker; a spawned worker first reads the step if it is new."""
+    global _STEP, _STEP_FILE
+    if step_file is not None and step_file != _STEP_FILE:
+        with open(step_file, "rb") as f:
+            _STEP = (_PROBLEM, *pickle.load(f))
+        _STEP_FILE = step_file
+    return function(*args)
 
 
 def _ignore_interrupt():

@@ -4,6 +4,7 @@ Importing this module registers the commands with FreeCAD (Gui.addCommand).
 """
 
 import importlib
+import importlib.util
 import os
 import sys
 import traceback
@@ -11,15 +12,12 @@ import traceback
 import FreeCAD
 import FreeCADGui
 
+from ..dependencies import requirements
 from .selection import chop_source, selected_chop
 
 translate = FreeCAD.Qt.translate
 QT_TRANSLATE_NOOP = FreeCAD.Qt.QT_TRANSLATE_NOOP
 
-# What the chopping pipeline imports. The 0.20 Addon Manager does not install
-# these (trimesh is not on its pip allow-list), so we check them ourselves.
-REQUIRED_PACKAGES = ("numpy", "scipy", "trimesh", "shapely", "networkx", "rtree", "mapbox_earcut",
-                     "manifold3d", "edt")
 
 # Command names, in toolbar and menu order.
 COMMANDS = ["Chopper_Chop", "Chopper_PlaceConnectors", "Chopper_Explode", "Chopper_Export"]
@@ -32,17 +30,21 @@ ICON_DIR = os.path.join(
 
 
 def missing_python_packages():
-    """Names among REQUIRED_PACKAGES that cannot be imported, in that order.
+    """The required packages (pyproject.toml's, see dependencies.py) that cannot be imported,
+    by their pip names, in that order. The 0.20 Addon Manager does not install them (trimesh is
+    not on its pip allow-list), so we check them ourselves.
 
     A real import, not just a lookup, so that a broken install (for example a
     wheel built for another Python) also counts as missing.
     """
     missing = []
-    for name in REQUIRED_PACKAGES:
+    for requirement in requirements():
+        if requirement.optional:
+            continue
         try:
-            importlib.import_module(name)
+            importlib.import_module(requirement.module)
         except Exception:
-            missing.append(name)
+            missing.append(requirement.name)
     return missing
 
 
@@ -85,11 +87,17 @@ def install_hint(missing):
 
 def missing_message(missing):
     """One line for the Report view: what is missing and how to install it."""
+    hint = install_hint(missing)
+    if importlib.util.find_spec("pip") is None:
+        # stock Debian 13's python3.13, for one, has no pip until python3-pip is installed
+        hint = translate(
+            "Chopper", "pip for FreeCAD's Python (e.g. sudo apt-get install python3-pip), "
+            "then: {0}").format(hint)
     return translate(
         "Chopper",
         "Chopper: missing Python packages: {0}. Install them with: {1} "
         "and restart FreeCAD.",
-    ).format(", ".join(missing), install_hint(missing))
+    ).format(", ".join(missing), hint)
 
 
 def _message_box(title, text):
