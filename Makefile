@@ -29,13 +29,14 @@ $(STAMP): pyproject.toml
 demo: setup
 	$(VENV)/bin/chopper chop samples/shelf_bracket.step --printer 200x200x200 --out out/demo --overwrite
 
+# PYTEST_ARGS picks tests, e.g. make test PYTEST_ARGS="tests/test_cad.py -k volume"
 test: setup
-	$(VENV)/bin/python -m pytest -q -ra
+	$(VENV)/bin/python -m pytest -q -ra $(PYTEST_ARGS)
 
 # The same suite on FreeCAD 1.0 (Python 3.13, OCC 7.8), in a Debian 13 root built with
 # debootstrap on first use and reused after (FREECAD1_ROOT; tools/freecad1_lane.sh). Needs root.
 test-freecad1:
-	tools/freecad1_lane.sh
+	tools/freecad1_lane.sh $(PYTEST_ARGS)
 
 bench: setup
 	$(VENV)/bin/pip install -q matplotlib

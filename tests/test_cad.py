@@ -6,6 +6,7 @@ import sys
 import numpy as np
 import pytest
 
+from ChopperWorkbench.core.plan import Cut, Plan
 from ChopperWorkbench.core.search import SearchSettings
 
 PRINTER = (200.0, 200.0, 200.0)
@@ -346,3 +347,83 @@ def test_volumes_add_up_by_either_measurement_unless_material_is_lost(App):
     lost = shapes.cut_piece(halves[1], [(normal, offset + 5.0, 1)])   # a 5 mm slab gone
     assert lost.Volume < halves[1].Volume - 1e-3 * solid.Volume
     assert not shapes.volumes_add_up([volumes[0], shapes.volumes(lost)], whole, 1e-4)[0]
+
+
+def revolved_shell(App, radii, heights, wall):
+    """A shell of revolved B-spline walls, ``wall`` mm thick, open at the top: the outer wall
+    through (radius, height) points, mm, the inner one ``wall`` inside and above it (the kind of
+    thin curved shell whose tessellated volume is least exact)."""
+    import Part
+    V = App.Vector
+
+    def solid(radii, lift):
+        curve = Part.BSplineCurve()
+        curve.interpolate([V(float(a), 0, float(b) + lift) for a, b in zip(radii, heights)])
+        edge = curve.toShape()
+        p0, p1 = edge.Vertexes[0].Point, edge.Vertexes[-1].Point
+        edges = [Part.makeLine(V(0, 0, p0.z), p0), edge, Part.makeLine(p1, V(0, 0, p1.z)),
+                 Part.makeLine(V(0, 0, p1.z), V(0, 0, p0.z))]
+        return Part.Face(Part.Wire(Part.__sortEdges__(edges))).revolve(V(), V(0, 0, 1), 360)
+
+    return solid(np.asarray(radii), 0.0).cut(solid(np.asarray(radii) - wall, wall))
+
+
+def test_a_thin_curved_shell_is_measured_within_its_own_error(App):
+    """On a thin curved shell the tessellated volume's bound of its own error is far larger
+    than the 1e-4 the check allows (and OCC's volumes of pieces and whole can disagree by more:
+    3e-4 on a 3 mm-walled vase with OCC 7.6): the check goes by each measurement within its own
+    error, and still refuses a piece that lost a band."""
+    from ChopperWorkbench.cad import shapes
+    heights = np.linspace(0, 24, 7)
+    bowl = revolved_shell(App, 30 + 12 * np.sin(heights / 24 * 2.2), heights, wall=1.0)
+    assert bowl.isValid() and len(bowl.Solids) == 1
+    whole = shapes.volumes(bowl)
+    assert whole[2] > 1e-3 * whole[1]       # the bound is far wider than the check's tolerance
+    assert abs(whole[1] - whole[0]) <= whole[2]
+    normal, offset = (0.3, 0.1, 0.95), 10.0
+    halves = [shapes.cut_piece(bowl, [(normal, offset, side)]) for side in (-1, 1)]
+    assert shapes.volumes_add_up([shapes.volumes(h) for h in halves], whole, 1e-4)[0]
+    assert shapes.shapes_add_up(halves, bowl, 1e-4)[0]
+    lost = shapes.cut_piece(halves[1], [(normal, offset + 3.0, 1)])   # a 3 mm band gone
+    assert lost.Volume < halves[1].Volume - 2 * whole[2]
+    assert not shapes.volumes_add_up([shapes.volumes(halves[0]), shapes.volumes(lost)],
+                                     whole, 1e-4)[0]
+    assert not shapes.shapes_add_up([halves[0], lost], bowl, 1e-4)[0]
+
+
+@pytest.mark.parametrize("normal, offset", [((0, 0, 1), 430.0), ((1, 0, 0), -180.0),
+                                            ((0, 0, 1), 300.0)])
+def test_reported_sections_are_where_the_real_pieces_meet(doc, App, normal, offset):
+    """The sections a chop reports (and places connectors on) are the faces its two pieces
+    share, as OCC finds them on the pieces cut from the solid: on a cut on the seat's underside, the
+    four 35 × 35 mm leg ends, not the whole seat; on the legs' outer faces, the seat alone."""
+    import json
+    import Part
+    from ChopperWorkbench.cad import document
+    from ChopperWorkbench.core.connectors import ConnectorSettings
+    seat = Part.makeBox(400, 400, 30, App.Vector(-200, -200, 430))
+    legs = [Part.makeBox(35, 35, 430, App.Vector(x, y, 0))
+            for x in (-180, 145) for y in (-180, 145)]
+    source = doc.addObject("Part::Feature", "Chair")
+    source.Shape = seat.fuse(legs).removeSplitter()
+    plan = Plan([Cut(0, tuple(float(v) for v in normal), offset, 1, 2)], [1, 2],
+                print_frames={1: np.eye(3), 2: np.eye(3)})
+    joints = ConnectorSettings()
+    layout = document.connector_layout(document.search_mesh(source.Shape)[0], plan,
+                                       (1000, 1000, 1000), joints)
+    chop = document.build(doc, source, plan, SearchSettings(printer=(1000, 1000, 1000)),
+                          layout=layout, joints=joints)
+    from ChopperWorkbench.cad import shapes          # the pieces before pegs and sockets
+    low, high = (shapes.cut_piece(source.Shape, [(normal, offset, side)]) for side in (-1, 1))
+    n = App.Vector(*normal)
+
+    def on_plane(shape):
+        return [f for f in shape.Faces if isinstance(f.Surface, Part.Plane)
+                and abs(abs(f.normalAt(0, 0).dot(n)) - 1) < 1e-9
+                and abs(f.Vertexes[0].Point.dot(n) - offset) < 1e-6]
+
+    shared = sorted(a.common(b).Area for a in on_plane(low) for b in on_plane(high)
+                    if a.common(b).Area > 1e-6)
+    reported = sorted(s["area_mm2"] for s in json.loads(chop.Sections))
+    assert reported == pytest.approx(shared, rel=1e-6)
+    assert len(reported) == (4 if offset in (430.0, 300.0) else 1)

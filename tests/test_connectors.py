@@ -46,6 +46,45 @@ def test_a_section_in_two_separate_parts_is_two_components():
     assert sorted(round(c.area, 6) for c in components) == [1600.0, 1600.0]
 
 
+def chair():
+    """A 400 × 400 × 30 mm seat at z = 430 on four 35 × 35 mm legs (x, y in ±[145, 180])."""
+    parts = [trimesh.creation.box((400, 400, 30)).apply_translation((0, 0, 445))]
+    for x in (-162.5, 162.5):
+        for y in (-162.5, 162.5):
+            parts.append(trimesh.creation.box((35, 35, 430)).apply_translation((x, y, 215)))
+    return closed(trimesh.boolean.union(parts, engine="manifold"))
+
+
+@pytest.mark.parametrize("normal, offset, areas", [
+    ((0, 0, 1), 430.0, [35 * 35] * 4),          # on the seat's underside: the four legs
+    ((0, 0, 1), 460.0, []),                     # on the seat's top: nothing above
+    ((1, 0, 0), -180.0, [30 * 400]),            # on two legs' outer faces: the seat alone
+    ((1, 0, 0), -145.0, [30 * 400]),            # on their inner faces
+    ((0, 0, 1), 200.0, [35 * 35] * 4),          # across the legs, as before
+])
+def test_a_section_is_where_material_lies_on_both_sides(normal, offset, areas):
+    """A plane lying on faces of the model meets material on one side there: that is no
+    section (a chair cut at the seat's underside joins it to its legs by their 35 × 35 mm
+    ends, not by the whole seat)."""
+    plan = Plan([Cut(0, tuple(float(v) for v in normal), offset, 1, 2)], [1, 2])
+    found = sorted(c.area for c in connectors.cross_sections(chair(), plan))
+    assert found == pytest.approx(sorted(areas), rel=1e-6)
+
+
+def test_planes_through_edges_and_vertices_of_a_box():
+    cube = box((100, 100, 100))
+    diagonal = np.array([1.0, 1.0, 1.0]) / np.sqrt(3)
+    edge = np.array([1.0, 1.0, 0.0]) / np.sqrt(2)
+    for normal, offset, area in [
+            (diagonal, diagonal @ (50, 50, 50), None),             # through a vertex only
+            (edge, edge @ (50, 50, 0), None),                      # along an edge only
+            (diagonal, 0.0, 3 * np.sqrt(3) / 4 * 100 ** 2),        # a hexagon through the middle
+            (edge, edge @ (50, -50, 0), np.sqrt(2) * 100 * 100)]:  # through two opposite edges
+        plan = Plan([Cut(0, tuple(normal), float(offset), 1, 2)], [1, 2])
+        found = [c.area for c in connectors.cross_sections(cube, plan)]
+        assert found == ([] if area is None else [pytest.approx(area, rel=1e-6)])
+
+
 def test_sites_keep_the_socket_walls_and_shrink_on_thin_sections():
     settings = ConnectorSettings()
     plan = Plan([Cut(0, (1.0, 0.0, 0.0), 0.0, 1, 2)], [1, 2])

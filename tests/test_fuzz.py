@@ -493,13 +493,14 @@ def _check_solid(App, case, shape):
         # by OCC's Shape.Volume or by a fine tessellation: each is off on some shapes, real
         # material loss shows in both (shapes.precise_volume)
         pieces_volumes = [shapes.volumes(p.Shape) for p in pieces if p.Shape.Solids]
-        wanted = shapes.volumes(shape) + (0.0 if case.kind == "none" else
-                                          export.expected_volume(chop) - source_volume)
-        ok, error = shapes.volumes_add_up(pieces_volumes, wanted, VOLUME_RTOL)
+        wanted = shapes.volumes(shape)
+        change = 0.0 if case.kind == "none" else export.expected_volume(chop) - source_volume
+        ok, error = shapes.volumes_add_up(pieces_volumes, wanted, VOLUME_RTOL, change)
         if not ok:
             total = np.sum(pieces_volumes, axis=0)
             problems.append(f"the pieces hold {total[1]:.7g} mm³ ({total[0]:.7g} by OCC), "
-                            f"they should hold {wanted[1]:.7g} mm³ ({wanted[0]:.7g}): relative "
+                            f"they should hold {wanted[1] + change:.7g} mm³ "
+                            f"({wanted[0] + change:.7g}): relative "
                             f"error {error:.2g} by either measurement")
         if problems:
             raise InvariantError(f"{len(pieces)} pieces, {len(joined)} connectors: "

@@ -171,10 +171,9 @@ try:
             panel.accept()
             wait(panel)
             try:                       # the old Chop was deleted (FreeCAD may reuse its name)
-                chop.Name
-                old_gone = False
+                old_gone = chop.Name is None       # 1.0: a deleted object has no Name
             except Exception:
-                old_gone = True
+                old_gone = True                    # 0.20: it raises
             res["replaced"] = old_gone and panel.chop is not None
             res["chops_after_rerun"] = sum(1 for o in doc.Objects
                                            if type(getattr(o, "Proxy", None)).__name__ == "Chop")

@@ -2,7 +2,8 @@
 # The FreeCAD 1.0 lane (`make test-freecad1`): the whole suite inside a Debian 13 (trixie) root,
 # whose freecad-python3 is FreeCAD 1.0 on Python 3.13 and OpenCASCADE 7.8. The root is built once
 # with debootstrap and reused while its stamp says it is complete; the repository's tracked and
-# untracked files are copied into it afresh for every run. Needs root (or sudo).
+# untracked files are copied into it afresh for every run. Needs root (or sudo). Arguments, if
+# any, go to pytest (tools/freecad1_lane.sh tests/test_cad.py -k volume).
 #   FREECAD1_ROOT   where the root lives (default /var/tmp/chopper-trixie-root)
 #   FREECAD1_MIRROR the Debian mirror debootstrap uses (default http://deb.debian.org/debian)
 set -euo pipefail
@@ -81,7 +82,7 @@ mount_system
 suite=$(date +%s)
 # the venv lives outside the copy so that it is reused while pyproject.toml is unchanged
 status=0
-in_root bash -c 'cd /src/ChopperWorkbench && make test VENV=/opt/chopper-venv' || status=$?
+in_root make -C /src/ChopperWorkbench test VENV=/opt/chopper-venv PYTEST_ARGS="$*" || status=$?
 unmount_all
 echo "FreeCAD 1.0 lane: suite $(( $(date +%s) - suite )) s, whole lane $(( $(date +%s) - start )) s, exit $status"
 exit $status

@@ -25,7 +25,7 @@ class Piece:
     def __init__(self, entry, vertices, volumes, solid):
         self.name, self.entry = entry["name"], entry
         self.vertices, self.solid = vertices, solid         # solid: a Part shape or a manifold
-        self.volumes = np.asarray(volumes, float)           # (OCC's, tessellated), mm³
+        self.volumes = np.asarray(volumes, float)    # (OCC's, precise, its error), mm³
 
 
 def check_folder(out):
@@ -81,12 +81,13 @@ def check_solid(out, report):
         common = _common_volume(a, b)
         if common > OVERLAP_RTOL * volume:
             problems.append(f"{a.name} and {b.name} overlap by {common:.4g} mm³")
-    # Two measurements of a solid's volume that fail differently (see shapes.precise_volume):
-    # real material loss shows in both.
+    # Two measurements of a solid's volume that fail differently (see shapes.precise_volume),
+    # each within its error: real material loss shows in both.
     change = sum(c.get("volume_change_mm3", 0.0) for c in report["connectors"])
-    whole = np.array([report["input"].get("volume_occ_mm3", volume), volume]) + change
+    whole = [report["input"].get("volume_occ_mm3", volume), volume,
+             report["input"].get("volume_error_mm3", 0.0)]
     ok, error = shapes.volumes_add_up([p.volumes for p in pieces if not p.entry.get("pin")],
-                                      whole, VOLUME_RTOL)
+                                      whole, VOLUME_RTOL, change)
     if not ok:
         total = sum(p.volumes[1] for p in pieces if not p.entry.get("pin"))
         problems.append(f"the pieces hold {total:.7g} mm³, but the input and its connectors "
@@ -117,7 +118,7 @@ def _read(out, entry):
         if abs(again.volume - mesh.volume) > 1e-6 * mesh.volume:
             raise ValueError(f"{entry['3mf']} holds {again.volume:.7g} mm³, its STL "
                              f"{mesh.volume:.7g}")
-    return Piece(entry, np.asarray(mesh.vertices, float), [mesh.volume] * 2,
+    return Piece(entry, np.asarray(mesh.vertices, float), [mesh.volume, mesh.volume, 0.0],
                  meshcut.to_manifold(mesh))
 
 

@@ -375,16 +375,16 @@ def _connector_change(chop):
 
 def volume_check(chop, rtol):
     """(ok, relative error): the pieces hold the input's volume and the connectors' change, by
-    either of two measurements (shapes.volumes_add_up); a mesh chop by its meshes' volumes."""
+    either of two measurements, each within its error (shapes.volumes_add_up); a mesh chop by
+    its meshes' volumes."""
     source = chop.Source
     if source.isDerivedFrom("Mesh::Feature"):
         total = sum(piece_volume(p) for p in pieces_of(chop))
         expected = expected_volume(chop)
         error = abs(total - expected) / expected
         return error <= rtol, error
-    pieces = [shapes.volumes(p.Shape) for p in pieces_of(chop)]
-    return shapes.volumes_add_up(pieces, shapes.volumes(source.Shape) + _connector_change(chop),
-                                 rtol)
+    return shapes.shapes_add_up([p.Shape for p in pieces_of(chop)], source.Shape, rtol,
+                                _connector_change(chop))
 
 
 def source_volume(chop):
@@ -440,7 +440,8 @@ def report(chop, input_path, files, timings, extra=None):
     return {"schema": REPORT_SCHEMA,
             "input": {"path": os.path.abspath(input_path), "volume_mm3": volume,
                       **({} if chop.Source.isDerivedFrom("Mesh::Feature") else
-                         {"volume_occ_mm3": float(chop.Source.Shape.Volume)}),
+                         {"volume_occ_mm3": float(chop.Source.Shape.Volume),
+                          "volume_error_mm3": shapes.precise_volume_error(chop.Source.Shape)}),
                       "bbox_mm": [box.XLength, box.YLength, box.ZLength]},
             "printer_mm": features.Chop.printer(chop).tolist(),
             "pieces": pieces,

@@ -106,18 +106,34 @@ def precise_volume_error(shape):
 
 
 def volumes(shape):
-    """(OCC's volume, precise_volume) of a shape, mm³: two measurements that fail differently."""
-    return np.array([float(shape.Volume), precise_volume(shape)])
+    """(OCC's volume, precise_volume, a bound on precise_volume's error) of a shape, mm³: two
+    measurements that fail differently, and how far the second can be off."""
+    return np.array([float(shape.Volume), precise_volume(shape), precise_volume_error(shape)])
 
 
-def volumes_add_up(parts, whole, rtol):
-    """Whether volumes (2,) of ``parts`` (see ``volumes``) sum to ``whole`` (2,) within ``rtol``
-    by either measurement; returns (ok, the smaller relative error). Material really lost (a
-    piece or a sliver dropped by a boolean) shows in both; one method's error in one."""
-    total = np.sum(parts, axis=0) if len(parts) else np.zeros(2)
+def volumes_add_up(parts, whole, rtol, change=0.0):
+    """Whether the volumes (see ``volumes``) of ``parts`` sum to ``whole``'s plus ``change`` (mm³:
+    what connectors add) by either measurement: OCC's within ``rtol``, or precise_volume within
+    ``rtol`` or within the bound of its own error, whichever is larger (on a thin curved shell the
+    bound is the larger: a 3 mm-walled vase's tessellation error reaches 1e-4 of its volume).
+    Material really lost shows in both, beyond the bound. Returns (ok, the smaller relative
+    error)."""
+    total = np.sum(np.reshape(parts, (-1, 3)), axis=0) if len(parts) else np.zeros(3)
     whole = np.asarray(whole, float)
-    error = float(np.min(np.abs(total - whole) / np.abs(whole)))
-    return error <= rtol, error
+    wanted = whole[:2] + change
+    gaps = np.abs(total[:2] - wanted)
+    allowed = np.array([rtol * abs(wanted[0]), max(rtol * abs(wanted[1]), total[2] + whole[2])])
+    return bool(np.any(gaps <= allowed)), float(np.min(gaps / np.abs(wanted)))
+
+
+def shapes_add_up(parts, whole, rtol, change=0.0):
+    """volumes_add_up for shapes, measuring precisely only when OCC's volumes do not add up
+    within ``rtol`` (a fine tessellation of a large curved shell takes a minute)."""
+    wanted = float(whole.Volume) + change
+    gap = abs(sum(float(p.Volume) for p in parts) - wanted) / abs(wanted)
+    if gap <= rtol:
+        return True, gap
+    return volumes_add_up([volumes(p) for p in parts], volumes(whole), rtol, change)
 
 
 def solid_from_mesh(mesh):

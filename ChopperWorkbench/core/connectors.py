@@ -248,7 +248,24 @@ def _leaves_under(plan, k, side):
 
 
 def _section_polygons(mesh, normal, offset, axes):
-    """The cross-section n·x = offset of the mesh as shapely (Multi)Polygon in (u, v)."""
+    """The cross-section n·x = offset of the mesh as shapely (Multi)Polygon in (u, v): where
+    material lies on both sides of the plane. A plane lying on faces of the model (a chair cut
+    at the seat's underside) meets material on one side there, which joins nothing: the section
+    is the common part of the sections just below and just above the plane (SECTION_GAP × the
+    model's size apart; on a plane crossing the walls the two differ by that much at most)."""
+    gap = SECTION_GAP * max(float(np.linalg.norm(np.ptp(mesh.bounds, axis=0))), 1.0)
+    below = _plane_section(mesh, normal, offset - gap, axes)
+    above = _plane_section(mesh, normal, offset + gap, axes)
+    if below.is_empty or above.is_empty:
+        return Polygon()
+    return below.intersection(above)
+
+
+SECTION_GAP = 1e-9   # × the model's diagonal: far above rounding, far below any real feature
+
+
+def _plane_section(mesh, normal, offset, axes):
+    """The mesh's section by the plane n·x = offset as shapely (Multi)Polygon in (u, v)."""
     path = mesh.section(plane_origin=offset * normal, plane_normal=normal)
     if path is None:
         return Polygon()
