@@ -231,3 +231,39 @@ def test_settings_are_checked():
         ConnectorSettings(radius=0).validate()
     assert ConnectorSettings(radius=5, min_radius=2).scales()[-1] == pytest.approx(0.4)
     assert ConnectorSettings(radius=5, min_radius=2).scales()[0] == 1.0
+
+
+def test_a_component_blocked_at_full_size_takes_a_smaller_connector():
+    """Two cuts 12 mm apart across a 30 × 30 mm bar: with a full-size connector in the middle of
+    the first section, every full-size site of the second meets it. The second then tries the
+    smaller sizes and takes a site clear of it, rather than being left for glue."""
+    from ChopperWorkbench.core.fields import connector_field
+    bar = box((200, 30, 30))
+    plan = Plan([Cut(0, (1.0, 0.0, 0.0), 0.0, 1, 2), Cut(2, (1.0, 0.0, 0.0), 12.0, 3, 4)],
+                [1, 3, 4])
+    settings = ConnectorSettings()
+    room = settings.search_room()
+    field = connector_field(bar, room["connector_radius"], room["min_wall"])
+    first, second = sorted(connectors.cross_sections(bar, plan), key=lambda c: c.cut)
+    components = [first, second]
+
+    def sites(component, below=None):
+        return connectors._sites(plan, component, settings, field, below_scale=below)
+
+    sites(first)
+    blocker = connectors.Connector(0, 0, np.zeros(3), np.array([1.0, 0.0, 0.0]), male=1,
+                                   female=3, scale=first.scale)
+    positions, axes, _ = sites(second)
+    assert second.scale == 1.0 and len(positions)
+    assert not connectors._clear_sites(positions, axes, second, [blocker], settings).any()
+    placed = connectors._unblocked(plan, components, [blocker], settings, sites)
+    assert [j.component for j in placed] == [0, 1]
+    added = placed[1]
+    assert added.scale < 1.0 and second.scale == added.scale and second.reason is None
+    reach, envelope = connectors._reach_and_envelope(
+        np.array([1.0, added.scale]), np.array([False, False]), settings)
+    assert not len(connectors.interfering_pairs(np.array([blocker.position, added.position]),
+                                                np.array([blocker.axis, added.axis]), reach,
+                                                envelope))
+    # the whole placement joins both sections
+    assert connectors.layout(bar, plan, settings, field=field).missing() == []

@@ -168,13 +168,8 @@ def layout(mesh, plan, settings, printer=None, field=None, margin=0.0):
     owner = np.concatenate([np.full(len(s[0]), k) for k, s in enumerate(sites)] + [[]]).astype(int)
     scale = np.array([c.scale or 0.0 for c in components])
     radius = scale * settings.radius
-    length = scale * settings.full_length
-    dowel = np.array([c.kind == "dowel" for c in components])[owner]
-    depth = length[owner] + settings.depth_clearance
-    reach = np.stack([np.where(dowel, -depth, 0.0), depth], axis=-1)
-    hole = np.where(dowel, settings.hole_radius(radius[owner], "dowel"),
-                    settings.hole_radius(radius[owner], "pentagon"))
-    envelope = hole + 0.5 * settings.min_wall
+    reach, envelope = _reach_and_envelope(
+        scale[owner], np.array([c.kind == "dowel" for c in components])[owner], settings)
     pairs = interfering_pairs(positions, axes, reach, envelope,
                               plane=np.array([c.cut for c in components])[owner])
     area = np.array([c.area for c in components])
@@ -192,15 +187,79 @@ def layout(mesh, plan, settings, printer=None, field=None, margin=0.0):
         connectors = _fit_pegs(plan, connectors, dowel_room, components, boxes, printer,
                                settings)
         connectors = _without_interference(connectors, settings)
+    connectors = _unblocked(plan, components, connectors, settings,
+                            lambda c, below: _sites(plan, c, settings, field, margin, boxes,
+                                                    printer, below_scale=below))
     for k, c in enumerate(components):
         if c.scale is not None and not c.reason and not any(j.component == k for j in connectors):
-            c.reason = "every site interferes with a connector of another cut"
+            c.reason = ("every site, at every size down to the smallest, interferes with a "
+                        "connector of another cut")
     return Layout(components, connectors,
                   {"sites": sited - started, "anneal": time.perf_counter() - sited})
 
 
 def _normal(plan, k):
     return np.asarray(plan.cuts[k].normal, float)
+
+
+def _reach_and_envelope(scale, dowel, settings):
+    """Per connector of size ``scale`` (× the preferred) and kind (``dowel`` or a peg): how far
+    its holes reach along its axis, (n, 2) mm from its base, and the radius of the capsule that
+    must stay clear of every other's, mm."""
+    depth = scale * settings.full_length + settings.depth_clearance
+    reach = np.stack([np.where(dowel, -depth, 0.0), depth], axis=-1)
+    radius = scale * settings.radius
+    hole = np.where(dowel, settings.hole_radius(radius, "dowel"),
+                    settings.hole_radius(radius, "pentagon"))
+    return reach, hole + 0.5 * settings.min_wall
+
+
+def _unblocked(plan, components, connectors, settings, sites_below):
+    """The connectors, plus one for each component that had sites but got none because every
+    site met a connector of another cut: it tries the next smaller sizes (sites_below(component,
+    scale) gives the sites of the largest size below ``scale``, setting the component's scale and
+    kind), taking the site farthest from the connectors already placed that meets none of them."""
+    connectors = list(connectors)
+    for k, c in enumerate(components):
+        if c.scale is None or c.reason or any(j.component == k for j in connectors):
+            continue
+        while True:
+            positions, axes, _ = sites_below(c, c.scale)
+            if not len(positions):
+                c.reason = None     # not too thin: blocked (the reason is set by the caller)
+                break
+            clear = _clear_sites(positions, axes, c, connectors, settings)
+            if clear.any():
+                ok = np.flatnonzero(clear)
+                placed = np.array([j.position for j in connectors]) if connectors else None
+                best = ok[0] if placed is None else ok[np.argmax(
+                    cKDTree(placed).query(positions[ok])[0])]
+                female_above = axes[best] @ _normal(plan, c.cut) > 0
+                connectors.append(Connector(
+                    c.cut, k, positions[best], axes[best],
+                    male=c.below if female_above else c.above,
+                    female=c.above if female_above else c.below, scale=float(c.scale),
+                    kind=c.kind))
+                break
+    return connectors
+
+
+def _clear_sites(positions, axes, component, connectors, settings):
+    """(s,) whether a connector of the component at each site meets none of ``connectors``."""
+    if not connectors:
+        return np.ones(len(positions), bool)
+    count = len(positions)
+    scale = np.concatenate([np.full(count, component.scale), [j.scale for j in connectors]])
+    dowel = np.concatenate([np.full(count, component.kind == "dowel"),
+                            [j.kind == "dowel" for j in connectors]])
+    reach, envelope = _reach_and_envelope(scale, dowel, settings)
+    pairs = interfering_pairs(np.vstack([positions, [j.position for j in connectors]]),
+                              np.vstack([axes, [j.axis for j in connectors]]), reach, envelope)
+    clear = np.ones(count, bool)
+    for a, b in np.asarray(pairs, int).reshape(-1, 2):
+        if (a < count) != (b < count):          # a site against a placed connector
+            clear[min(a, b)] = False
+    return clear
 
 
 def cross_sections(mesh, plan):
@@ -310,10 +369,11 @@ def _polygons(region):
     return [g for g in getattr(region, "geoms", []) if g.geom_type == "Polygon"]
 
 
-def _sites(plan, component, settings, field, margin=0.0, boxes=None, printer=None):
-    """Candidate sites of one component at the largest size that fits it: (positions (s, 3),
-    axes (s, 3), room for a dowel's holes on both sides (s,)), and component.scale / kind /
-    reason set. Each site's axis points into the
+def _sites(plan, component, settings, field, margin=0.0, boxes=None, printer=None,
+           below_scale=None):
+    """Candidate sites of one component at the largest size that fits it (smaller than
+    ``below_scale`` when given): (positions (s, 3), axes (s, 3), room for a dowel's holes on
+    both sides (s,)), and component.scale / kind / reason set. Each site's axis points into the
     piece that holds the socket: the one above when both could. With ``boxes`` (see
     _leaf_boxes), a peg must also leave its piece fitting the printer; where none can, the
     component takes dowels."""
@@ -326,6 +386,8 @@ def _sites(plan, component, settings, field, margin=0.0, boxes=None, printer=Non
     cells = {BELOW: _leaf_cell(plan, component.below, k), ABOVE: _leaf_cell(plan, component.above, k)}
     dowel = None        # (scale, points, sites) for pins where pegs have room but do not fit
     for scale in settings.scales():
+        if below_scale is not None and scale >= below_scale * (1 - 1e-9):
+            continue
         r = scale * settings.radius
         hole = settings.hole_radius(r)
         needed = hole + settings.min_wall + margin
@@ -418,16 +480,11 @@ def _without_interference(connectors, settings):
     into the other piece too, where the annealing did not look)."""
     if len(connectors) < 2:
         return connectors
-    dowel = np.array([j.kind == "dowel" for j in connectors])
-    scale = np.array([j.scale for j in connectors])
-    depth = scale * settings.full_length + settings.depth_clearance
-    reach = np.stack([np.where(dowel, -depth, 0.0), depth], axis=-1)
-    radius = scale * settings.radius
-    hole = np.where(dowel, settings.hole_radius(radius, "dowel"),
-                    settings.hole_radius(radius, "pentagon"))
+    reach, envelope = _reach_and_envelope(np.array([j.scale for j in connectors]),
+                                          np.array([j.kind == "dowel" for j in connectors]),
+                                          settings)
     pairs = interfering_pairs(np.array([j.position for j in connectors]),
-                              np.array([j.axis for j in connectors]), reach,
-                              hole + 0.5 * settings.min_wall)
+                              np.array([j.axis for j in connectors]), reach, envelope)
     left = {}
     for j in connectors:
         left[j.component] = left.get(j.component, 0) + 1
