@@ -16,7 +16,7 @@ import sys
 import tempfile
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from bench.run import ROOT, corpus_cases, run_case, solid_reports  # noqa: E402
+from bench.run import ROOT, corpus_cases, measured_commit, run_case, solid_reports  # noqa: E402
 from tools import verify  # noqa: E402
 
 def run(case, timeout, workdir):
@@ -39,6 +39,8 @@ def verdict(case, row):
     one_line = row["exit"] == 2 and not row["traceback"]
     if "problems" in row:
         checked = "checks pass" if not row["problems"] else f"{len(row['problems'])} checks fail"
+        if row.get("glued"):
+            checked += f", {row['glued']} glued"
         if expect == "reject":
             return f"chopped, but expected a refusal ({checked})"
         return checked
@@ -52,6 +54,7 @@ def write(rows, folder):
     with open(os.path.join(folder, "corpus.json"), "w") as f:
         json.dump(rows, f, indent=1)
     with open(os.path.join(folder, "corpus.md"), "w") as f:
+        f.write(f"Measured at commit {measured_commit()} by `make corpus`.\n\n")
         f.write("| case | expect | scale | printer mm | exit | pieces (solids) | pins | "
                 "connectors | glued sections | verdict | wall s | peak MB |\n"
                 + "|---" * 12 + "|\n")

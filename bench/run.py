@@ -26,6 +26,17 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CORPUS = os.environ.get("CHOPPER_CORPUS") or os.path.join(ROOT, "..", "shared", "corpus")
 
 
+def measured_commit():
+    """The commit the benchmark measures, for the tables' first line ("+ changes" when the
+    working tree differs from it: run benchmarks from a clean clone)."""
+    def git(*args):
+        return subprocess.run(["git", *args], cwd=ROOT, capture_output=True,
+                              text=True).stdout.strip()
+    commit = git("rev-parse", "--short", "HEAD") or "unknown"
+    return commit + (" + changes" if git("status", "--porcelain", "--untracked-files=no")
+                     else "")
+
+
 def corpus_cases():
     """The cases of the corpus's cases.json; exits in one line when the corpus is not there."""
     path = os.path.join(CORPUS, "cases.json")

@@ -49,3 +49,28 @@ def test_free_space_is_asked_of_shutil_not_statvfs():
     import pathlib
     sources = pathlib.Path(ROOT, "ChopperWorkbench").rglob("*.py")
     assert not [str(p) for p in sources if "statvfs" in p.read_text(encoding="utf-8")]
+
+
+def test_the_search_inside_freecad_runs_in_one_process(tmp_path):
+    """In FreeCAD's own Python (freecadcmd here; the GUI's console alike) sys.executable is
+    FreeCAD: spawned workers would start FreeCAD and forked ones die where sys.stdin has no
+    close(). The search asked for two workers runs in one process there, and finishes."""
+    import shutil
+    import sysconfig
+    freecadcmd = shutil.which("freecadcmd") or shutil.which("FreeCADCmd")
+    assert freecadcmd, "FreeCAD's command line (freecadcmd) is missing: make test installs it"
+    script = tmp_path / "search.py"
+    out = tmp_path / "out.txt"
+    script.write_text(
+        "import sys\n"
+        f"sys.path[:0] = [{ROOT!r}, {sysconfig.get_paths()['purelib']!r}]\n"
+        "import trimesh\n"
+        "from ChopperWorkbench.core.part import prepare_mesh\n"
+        "from ChopperWorkbench.core.search import SearchSettings, _plain_python, search\n"
+        "m = trimesh.creation.box((300, 100, 60))\n"
+        "plan = search(prepare_mesh(m.vertices, m.faces), SearchSettings(\n"
+        "    printer=(200, 200, 200), beam_width=1, plane_spacing=20, normal_count=25,\n"
+        "    workers=2, connectors_required=False))\n"
+        f"open({str(out)!r}, 'w').write(f'{{_plain_python()}} {{len(plan.leaves)}}')\n")
+    subprocess.run([freecadcmd, str(script)], cwd=tmp_path, timeout=300, capture_output=True)
+    assert out.read_text() == "False 2"

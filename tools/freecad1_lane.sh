@@ -51,13 +51,18 @@ copy_host_trust() {
   $sudo cp /etc/resolv.conf "$root/etc/resolv.conf" 2>/dev/null || true
 }
 
+# a run killed before its trap left its mounts: release them before anything is removed
+for fs in dev sys proc; do
+  if mountpoint -q "$root/$fs" 2>/dev/null; then $sudo umount -R "$root/$fs" || $sudo umount -lR "$root/$fs"; fi
+done
+
 start=$(date +%s)
 if [ ! -f "$stamp" ]; then
   echo "FreeCAD 1.0 lane: building a Debian 13 root in $root"
   if ! command -v debootstrap >/dev/null; then
     $sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq debootstrap
   fi
-  $sudo rm -rf "$root"
+  $sudo rm -rf --one-file-system "$root"
   $sudo debootstrap --variant=minbase trixie "$root" "$mirror" >/dev/null
   copy_host_trust
   mount_system
@@ -74,7 +79,7 @@ else
 fi
 
 # the repository as git sees it (tracked and untracked, not ignored), without the host's venv
-$sudo rm -rf "$root/src/ChopperWorkbench"
+$sudo rm -rf --one-file-system "$root/src/ChopperWorkbench"
 $sudo mkdir -p "$root/src/ChopperWorkbench"
 (cd "$repo" && git ls-files -z --cached --others --exclude-standard \
    | tar --null -T - --ignore-failed-read -cf - 2>/dev/null) | $sudo tar -xf - -C "$root/src/ChopperWorkbench"

@@ -374,6 +374,8 @@ class _Evaluator:
         self.problem = problem
         self.should_stop = should_stop
         self.workers = max(1, int(problem.settings.workers or os.cpu_count() or 1))
+        if not _plain_python():
+            self.workers = 1
         self.start_method = problem.settings.start_method or default_start_method()
         self._pool = None           # spawned workers, kept for the whole search
 
@@ -488,6 +490,15 @@ def default_start_method():
     if sys.platform.startswith("linux") and sys.version_info < (3, 12):
         return "fork"
     return "spawn"
+
+
+def _plain_python():
+    """Whether worker processes can be started from here. Inside FreeCAD (its console, a
+    macro) sys.executable is FreeCAD itself: spawning would start FreeCAD, and forked workers
+    die at start where sys.stdin has no close() (FreeCAD's). There the search runs in one
+    process."""
+    name = os.path.basename(sys.executable or "").lower()
+    return name.startswith("python") and hasattr(sys.stdin, "close")
 
 
 def _start_worker(problem):
