@@ -49,12 +49,12 @@ def verdict(case, row):
     return "FAILED: " + ("refused" if one_line else row["result"])[:60]
 
 
-def write(rows, folder):
+def write(rows, folder, commit):
     os.makedirs(folder, exist_ok=True)
     with open(os.path.join(folder, "corpus.json"), "w") as f:
         json.dump(rows, f, indent=1)
     with open(os.path.join(folder, "corpus.md"), "w") as f:
-        f.write(f"Measured at commit {measured_commit()} by `make corpus`.\n\n")
+        f.write(f"Measured at commit {commit} by `make corpus`.\n\n")
         f.write("| case | expect | scale | printer mm | exit | pieces (solids) | pins | "
                 "connectors | glued sections | verdict | wall s | peak MB |\n"
                 + "|---" * 12 + "|\n")
@@ -81,6 +81,7 @@ def main():
     from ChopperWorkbench.cad.freecad import ensure_freecad
     ensure_freecad()
     cases = [c for c in corpus_cases() if not args.only or any(s in c["file"] for s in args.only)]
+    commit = measured_commit()      # before the tables it writes change the working tree
     rows = []
     with tempfile.TemporaryDirectory() as workdir:
         for case in cases:
@@ -89,7 +90,7 @@ def main():
                        printer="x".join(f"{v:g}" for v in case["printer_mm"]))
             rows.append(row)
             print(json.dumps({k: v for k, v in row.items() if k != "terms"}), flush=True)
-            write(rows, args.out)
+            write(rows, args.out, commit)
     print(f"written to {args.out}/corpus.md, corpus.json")
 
 

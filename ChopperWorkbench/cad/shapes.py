@@ -115,7 +115,8 @@ def volumes_add_up(parts, whole, rtol, change=0.0):
     """Whether the volumes (see ``volumes``) of ``parts`` sum to ``whole``'s plus ``change`` (mm³:
     what connectors add) by either measurement: OCC's within ``rtol``, or precise_volume within
     ``rtol`` or within the bound of its own error, whichever is larger (on a thin curved shell the
-    bound is the larger: a 3 mm-walled vase's tessellation error reaches 1e-4 of its volume).
+    bound is the larger: 2.8e-3 of a 3 mm-walled B-spline vase's volume, where OCC's volumes of
+    its pieces and of the whole differ by 3e-4).
     Material really lost shows in both, beyond the bound. Returns (ok, the smaller relative
     error)."""
     total = np.sum(np.reshape(parts, (-1, 3)), axis=0) if len(parts) else np.zeros(3)
