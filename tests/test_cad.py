@@ -131,7 +131,7 @@ def test_a_failed_build_leaves_the_document_as_it_was(doc, bracket):
     names = sorted(o.Name for o in doc.Objects)
     # a plan whose cut misses the solid leaves one side empty: the recompute must fail
     plan = Plan(cuts=[Cut(0, (1.0, 0.0, 0.0), 5000.0, 1, 2)], leaves=[1, 2])
-    with pytest.raises(Exception):
+    with pytest.raises(document.ChopError, match="recompute failed"):
         document.build(doc, source, plan, SearchSettings(printer=PRINTER))
     assert sorted(o.Name for o in doc.Objects) == names
 

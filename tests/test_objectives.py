@@ -176,7 +176,6 @@ def test_avoided_faces_push_the_seam_elsewhere():
 def test_structure_moves_the_cut_away_from_the_most_stressed_section():
     """A cantilever: a post with an arm; under its own weight the arm's root is the most
     stressed section. With gravity the cut through the arm moves away from the root."""
-    pytest.importorskip("ChopperWorkbench.core.structure")
     post = box((40, 40, 180), (0, 0, 90))
     arm = box((260, 40, 40), (150, 0, 160))
     mesh = union(post, arm)
