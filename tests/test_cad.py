@@ -422,8 +422,8 @@ def test_reported_sections_are_where_the_real_pieces_meet(doc, App, normal, offs
                 and abs(abs(f.normalAt(0, 0).dot(n)) - 1) < 1e-9
                 and abs(f.Vertexes[0].Point.dot(n) - offset) < 1e-6]
 
-    shared = sorted(a.common(b).Area for a in on_plane(low) for b in on_plane(high)
+    overlaps = sorted(a.common(b).Area for a in on_plane(low) for b in on_plane(high)
                     if a.common(b).Area > 1e-6)
     reported = sorted(s["area_mm2"] for s in json.loads(chop.Sections))
-    assert reported == pytest.approx(shared, rel=1e-6)
+    assert reported == pytest.approx(overlaps, rel=1e-6)
     assert len(reported) == (4 if offset in (430.0, 300.0) else 1)

@@ -1,6 +1,7 @@
 """Corpus cases through `chopper chop` with default settings (only the case's --scale and
 --printer), each output checked by tools/verify.py: the quick ones, whose models are kept in
-tests/data; `make corpus` runs all of them from ../shared/corpus (bench/corpus.md)."""
+tests/data; `make corpus` runs all of them from the corpus beside the repository
+(bench/corpus.md)."""
 
 import pytest
 
