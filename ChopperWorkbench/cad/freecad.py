@@ -82,7 +82,7 @@ def ensure_freecad():
     """Import FreeCAD (and Part), adding its library and Mod folders to sys.path if needed.
     Returns the FreeCAD module."""
     try:
-        import FreeCAD
+        import FreeCAD  # noqa: F401  (already importable: only the Mod folders are added)
     except ImportError:
         for folder in _library_candidates():
             if _holds_freecad(folder):

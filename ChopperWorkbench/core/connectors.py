@@ -176,12 +176,7 @@ def layout(mesh, plan, settings, printer=None, field=None, margin=0.0):
     chosen = anneal.place(positions, owner, radius, area, pairs, seed=settings.seed)
     connectors, dowel_room = [], []
     for i in chosen:
-        c = components[owner[i]]
-        female_above = axes[i] @ _normal(plan, c.cut) > 0
-        connectors.append(Connector(
-            c.cut, int(owner[i]), positions[i], axes[i],
-            male=c.below if female_above else c.above,
-            female=c.above if female_above else c.below, scale=float(c.scale), kind=c.kind))
+        connectors.append(_connector(plan, components, int(owner[i]), positions[i], axes[i]))
         dowel_room.append(bool(both_sides[i]))
     if boxes is not None:
         connectors = _fit_pegs(plan, connectors, dowel_room, components, boxes, printer,
@@ -200,6 +195,15 @@ def layout(mesh, plan, settings, printer=None, field=None, margin=0.0):
 
 def _normal(plan, k):
     return np.asarray(plan.cuts[k].normal, float)
+
+
+def _connector(plan, components, k, position, axis):
+    """Component k's connector at a site: the socket in the piece its axis points into."""
+    c = components[k]
+    female_above = axis @ _normal(plan, c.cut) > 0
+    return Connector(c.cut, k, position, axis, male=c.below if female_above else c.above,
+                     female=c.above if female_above else c.below, scale=float(c.scale),
+                     kind=c.kind)
 
 
 def _reach_and_envelope(scale, dowel, settings):
@@ -231,15 +235,11 @@ def _unblocked(plan, components, connectors, settings, sites_below):
             clear = _clear_sites(positions, axes, c, connectors, settings)
             if clear.any():
                 ok = np.flatnonzero(clear)
-                placed = np.array([j.position for j in connectors]) if connectors else None
-                best = ok[0] if placed is None else ok[np.argmax(
-                    cKDTree(placed).query(positions[ok])[0])]
-                female_above = axes[best] @ _normal(plan, c.cut) > 0
-                connectors.append(Connector(
-                    c.cut, k, positions[best], axes[best],
-                    male=c.below if female_above else c.above,
-                    female=c.above if female_above else c.below, scale=float(c.scale),
-                    kind=c.kind))
+                if connectors:      # the clear site farthest from those placed
+                    placed = cKDTree([j.position for j in connectors])
+                    ok = ok[np.argsort(-placed.query(positions[ok])[0], kind="stable")]
+                best = ok[0]
+                connectors.append(_connector(plan, components, k, positions[best], axes[best]))
                 break
     return connectors
 
