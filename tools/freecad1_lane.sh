@@ -85,7 +85,8 @@ $sudo mkdir -p "$root/src/ChopperWorkbench"
    | tar --null -T - --ignore-failed-read -cf - 2>/dev/null) | $sudo tar -xf - -C "$root/src/ChopperWorkbench"
 mount_system
 suite=$(date +%s)
-# the venv lives outside the copy so that it is reused while pyproject.toml is unchanged
+# the venv lives outside the copy and is kept; make reinstalls into it when pyproject.toml is
+# newer than its stamp (a fresh clone always is: about 20 s with pip's cache)
 status=0
 in_root make -C /src/ChopperWorkbench test VENV=/opt/chopper-venv PYTEST_ARGS="$*" || status=$?
 unmount_all
