@@ -76,6 +76,7 @@ def face_names(text):
 
 
 def _parser():
+    from .core.connectors import KINDS
     parser = _Parser(
         prog="chopper", description="Split a model too big for a 3D printer into printable "
         "pieces with planar cuts (after Chopper, Luo et al. 2012).")
@@ -106,10 +107,12 @@ def _parser():
                       "better cuts (default 4)")
     chop.add_argument("--plane-spacing", type=float, default=5.0, metavar="MM",
                       help="distance between candidate cut offsets, in mm (default 5)")
-    chop.add_argument("--connector", choices=["pentagon", "dowel", "none"], default="pentagon",
-                      help="joints on the cut faces: 'pentagon' (a pentagonal peg on one piece in "
-                      "a socket of the other; default), 'dowel' (a hole in both pieces and a "
-                      "separate pin piece), 'none' (glue only)")
+    chop.add_argument("--connector", choices=KINDS, default="auto",
+                      help="joints on the cut faces: 'auto' (pegs where they fit, keys on walls "
+                      "too thin for one; default), 'pentagon' (a pentagonal peg on one piece in "
+                      "a socket of the other), 'key' (a rectangular tongue along the wall in a "
+                      "groove), 'dowel' (a hole in both pieces and a separate pin piece), "
+                      "'none' (glue only)")
     chop.add_argument("--connector-radius", type=float, default=5.0, metavar="MM",
                       help="preferred connector circumradius; thin sections get smaller ones, "
                       "down to --min-connector-radius (default 5)")

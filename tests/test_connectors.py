@@ -101,8 +101,8 @@ def test_sites_keep_the_socket_walls_and_shrink_on_thin_sections():
         edge = shapely.distance(component.polygon.boundary, shapely.points(u, v))
         assert edge >= hole + settings.min_wall - 1e-9
         assert abs(joint.position[0]) < 1e-9          # on the plane
-    # 5 mm thick: not even the smallest (2 mm) connector has its walls
-    thin = connectors.layout(box((300, 5, 80)), plan, settings)
+    # 5 mm thick: not even the smallest (2 mm) peg has its walls (auto gives it keys)
+    thin = connectors.layout(box((300, 5, 80)), plan, ConnectorSettings(kind="pentagon"))
     assert not thin.connectors
     ((component, reason),) = thin.missing()
     assert "too thin" in reason and "2 mm" in reason
@@ -202,7 +202,8 @@ def test_annealing_beats_greedy_on_real_sections():
     components = connectors.cross_sections(mesh, plan)
     from ChopperWorkbench.core.fields import DistanceField
     field = DistanceField.from_mesh(mesh, 1.0)
-    sites = [connectors._sites(plan, c, settings, field) for c in components]
+    levels = connectors._Levels(mesh, plan)
+    sites = [connectors._sites(plan, c, settings, field, levels) for c in components]
     positions = np.vstack([s[0] for s in sites])
     owner = np.concatenate([np.full(len(s[0]), k) for k, s in enumerate(sites)])
     radius = np.array([c.scale * settings.radius for c in components])
@@ -247,13 +248,15 @@ def test_a_component_blocked_at_full_size_takes_a_smaller_connector():
     first, second = sorted(connectors.cross_sections(bar, plan), key=lambda c: c.cut)
     components = [first, second]
 
+    levels = connectors._Levels(bar, plan)
+
     def sites(component, below=None):
-        return connectors._sites(plan, component, settings, field, below_scale=below)
+        return connectors._sites(plan, component, settings, field, levels, below=below)
 
     sites(first)
     blocker = connectors.Connector(0, 0, np.zeros(3), np.array([1.0, 0.0, 0.0]), male=1,
                                    female=3, scale=first.scale)
-    positions, axes, _ = sites(second)
+    positions, axes, _, _ = sites(second)
     assert second.scale == 1.0 and len(positions)
     assert not connectors._clear_sites(positions, axes, second, [blocker], settings).any()
     placed = connectors._unblocked(plan, components, [blocker], settings, sites)
@@ -267,3 +270,56 @@ def test_a_component_blocked_at_full_size_takes_a_smaller_connector():
                                                 envelope))
     # the whole placement joins both sections
     assert connectors.layout(bar, plan, settings, field=field).missing() == []
+
+
+def tube(wall, radius=60.0, height=300.0):
+    """A round tube standing on z = 0: the thin wall of a duct or vase."""
+    outer = trimesh.creation.cylinder(radius, height, sections=128)
+    inner = trimesh.creation.cylinder(radius - wall, height + 2, sections=128)
+    return closed(trimesh.boolean.difference([outer, inner], engine="manifold"))
+
+
+@pytest.mark.parametrize("wall", [2.5, 4.0, 6.0])
+def test_walls_too_thin_for_a_peg_take_keys_along_the_wall(wall):
+    plan = Plan([Cut(0, (0.0, 0.0, 1.0), 3.0, 1, 2)], [1, 2])
+    settings = ConnectorSettings()
+    result = connectors.layout(tube(wall), plan, settings)
+    (component,) = result.components
+    assert component.kind == "key" and not result.missing()
+    assert len(result.connectors) >= 3           # around the ring, not one
+    for joint in result.connectors:
+        assert joint.kind == "key"
+        r = joint.scale * settings.radius
+        height, side_wall = settings.key_size(r)
+        # the groove with its walls fits across the wall: key + 2 clearances + 2 walls
+        assert 0.5 * r + 2 * settings.clearance + 2 * side_wall <= wall + 1e-9
+        assert side_wall >= 0.5 * settings.min_wall - 1e-9
+        radial = joint.position[:2] / np.linalg.norm(joint.position[:2])
+        assert abs(joint.direction[:2] @ radial) < 0.05      # along the ring
+        assert abs(joint.direction[2]) < 1e-9 and abs(joint.position[2] - 3.0) < 1e-9
+        # the groove's envelope lies in the section
+        centre = joint.position[:2] @ np.array(connectors.plane_axes(np.array([0, 0, 1.0])))[:, :2].T
+        along = joint.direction[:2] @ np.array(connectors.plane_axes(np.array([0, 0, 1.0])))[:, :2].T
+        envelope = connectors._rectangles(centre[None], along[None] / np.linalg.norm(along),
+                                          r + settings.clearance + side_wall,
+                                          0.25 * r + settings.clearance + side_wall)
+        assert shapely.contains(component.polygon.buffer(1e-6), envelope).all()
+    # pegs only: none fits any of these walls
+    assert not connectors.layout(tube(wall), plan, ConnectorSettings(kind="pentagon")).connectors
+
+
+def test_a_wall_under_the_thinnest_key_is_glued_and_says_what_it_needs():
+    plan = Plan([Cut(0, (0.0, 0.0, 1.0), 3.0, 1, 2)], [1, 2])
+    result = connectors.layout(tube(2.0), plan, ConnectorSettings())
+    ((component, reason),) = result.missing()
+    assert not result.connectors
+    assert "thinnest key needs a 2.2 mm wall" in reason and "2.0 mm" in reason
+
+
+def test_a_groove_needs_its_depth_in_the_wall():
+    """A 4 mm wall that ends 1 mm above the cut: no room for a groove on that side, so each key
+    stands on the short side and its groove goes into the long one."""
+    wall = tube(4.0, height=300.0)
+    plan = Plan([Cut(0, (0.0, 0.0, 1.0), 149.0, 1, 2)], [1, 2])
+    result = connectors.layout(wall, plan, ConnectorSettings())
+    assert result.connectors and all(j.axis[2] < 0 for j in result.connectors)

@@ -146,7 +146,7 @@ def test_where_no_peg_leaves_its_piece_fitting_the_section_takes_dowels(doc):
     chop, layout = chop_bar(doc, printer=(150.5, 150.5, 150.5))
     joined = document.connectors_of(chop)
     assert joined and all(c.Type == "Dowel" for c in joined)
-    assert chop.ConnectorType == "Pentagon"           # what the user chose stays recorded
+    assert chop.ConnectorType == "Auto"               # what the user chose stays recorded
     assert all(p.FitsPrinter for p in document.pieces_of(chop))
     for pin in joined:
         assert_gaps(pin, 0.2, 0.3, 1.2)
@@ -229,3 +229,105 @@ def test_placing_again_after_moving_a_cut_puts_the_connectors_on_its_new_section
         assert_gaps(connector, 0.2, 0.3, 1.2)
     assert not any(p.ConnectorIssues for p in document.pieces_of(chop))
     assert not layout.missing()
+
+
+def chop_tube(doc, wall=4.0, mesh=False, joints=ConnectorSettings()):
+    """A round tube 120 mm across, 300 mm tall, ``wall`` thick, cut at half height: a wall too
+    thin for the smallest peg (6.9 mm at the defaults), which takes keys."""
+    import Part
+    import trimesh
+    from ChopperWorkbench.cad import document, meshes, shapes
+    from ChopperWorkbench.core import connectors
+    from ChopperWorkbench.core.part import prepare_mesh
+    solid = Part.makeCylinder(60, 300).cut(Part.makeCylinder(60 - wall, 300))
+    if mesh:
+        outer = trimesh.creation.cylinder(60, 300, sections=96)
+        inner = trimesh.creation.cylinder(60 - wall, 302, sections=96)
+        tube = trimesh.boolean.difference([outer, inner], engine="manifold")
+        tube.apply_translation((0, 0, 150))
+        source = doc.addObject("Mesh::Feature", "Tube")
+        source.Mesh = meshes.to_freecad(tube)
+        margin = 0.0
+    else:
+        source = doc.addObject("Part::Feature", "Tube")
+        source.Shape = solid
+        vertices, faces = shapes.tessellate(solid, 0.01)
+        tube = trimesh.Trimesh(vertices, faces)
+        margin = 0.01
+    plan = Plan([Cut(0, (0.0, 0.0, 1.0), 150.0, 1, 2)], [1, 2],
+                print_frames={1: np.eye(3), 2: np.eye(3)})
+    layout = connectors.layout(prepare_mesh(tube.vertices, tube.faces), plan, joints,
+                               printer=PRINTER, margin=margin)
+    return document.build(doc, source, plan, SearchSettings(printer=PRINTER), layout=layout,
+                          joints=joints), layout
+
+
+def assert_key_gaps(connector, side, bottom, wider=0.0):
+    """Gaps as set; the groove's walls as placed, less ``wider`` (a clearance raised since)."""
+    from ChopperWorkbench.core import joints
+    gaps = measured(connector)
+    assert len(gaps["side"]) == 4
+    assert gaps["side"] == pytest.approx([side] * 4, abs=0.01)
+    assert gaps["bottom"] == pytest.approx(bottom, abs=0.01)
+    assert gaps["wall"] >= joints.key_wall(connector.Circumradius.Value,
+                                           connector.MinWall.Value) - wider - 0.01
+
+
+def test_keys_join_a_thin_wall_at_the_set_clearance_and_print_on_their_cut_faces(doc):
+    from ChopperWorkbench.cad import document, export, features
+    chop, layout = chop_tube(doc)
+    pieces, joined = document.pieces_of(chop), document.connectors_of(chop)
+    assert not layout.missing() and len(joined) >= 3
+    directions = []
+    for connector in joined:
+        assert connector.Type == "Key"
+        assert_key_gaps(connector, 0.2, 0.3)
+        placement = features.Connector.placement(connector)
+        axis = placement.Rotation.multVec(features.Z)
+        along = placement.Rotation.multVec(features.App.Vector(1, 0, 0))
+        radial = features.App.Vector(placement.Base.x, placement.Base.y, 0).normalize()
+        assert abs(along.dot(radial)) < 0.05                     # along the wall
+        directions.append(np.array(along))
+        # Printed with the cut face up, the tongue has no face looking down (but its foot), and
+        # the groove's roof, printed on the cut face, is a bridge a key's width + clearances.
+        for face in connector.Shape.Faces:
+            normal = face.normalAt(*face.Surface.parameter(face.CenterOfMass))
+            foot = abs((face.CenterOfMass - placement.Base).dot(axis)) < 1e-6
+            assert foot or normal.dot(axis) > -1e-9
+        assert 0.5 * connector.Circumradius.Value + 2 * connector.Clearance.Value <= 3.0
+    # Keys in different directions: together they stop any sliding or turning in the plane.
+    assert max(abs(a @ b) for a in directions for b in directions) == pytest.approx(1.0)
+    assert min(abs(a @ b) for a in directions for b in directions) < 0.5
+    for piece in pieces:
+        assert piece.Shape.isValid() and len(piece.Shape.Solids) == 1 and not piece.ConnectorIssues
+    assert pieces[0].Shape.common(pieces[1].Shape).Volume < 1e-6
+    total = sum(p.Shape.Volume for p in pieces)          # OCC's, exact on these surfaces
+    change = sum(features.Connector.volume_change(c) for c in joined)
+    assert change < 0                                   # each groove is larger than its key
+    assert total == pytest.approx(chop.Source.Shape.Volume + change, rel=1e-9)
+    assert export.volume_check(chop, 1e-6)[0]
+
+
+def test_a_clearance_edit_moves_every_key(doc):
+    from ChopperWorkbench.cad import document
+    from ChopperWorkbench.core import joints
+    chop, layout = chop_tube(doc)
+    chop.Clearance, chop.DepthClearance, chop.ConnectorLength = 0.3, 0.45, 12.0
+    doc.recompute()
+    for connector, joint in zip(document.connectors_of(chop), layout.connectors):
+        assert connector.Length.Value == pytest.approx(12.0 * joint.scale * joints.KEY_REACH)
+        assert_key_gaps(connector, 0.3, 0.45, wider=0.1)
+    assert all(p.Shape.isValid() for p in document.pieces_of(chop))
+
+
+def test_mesh_pieces_get_keys_as_exact_mesh_booleans(doc):
+    from ChopperWorkbench.cad import document, export, meshes
+    from ChopperWorkbench.core import meshcut
+    chop, layout = chop_tube(doc, mesh=True)
+    pieces = document.pieces_of(chop)
+    assert not layout.missing()
+    assert {c.Type for c in document.connectors_of(chop)} == {"Key"}
+    solids = [meshes.to_trimesh(p.Mesh) for p in pieces]
+    assert all(m.is_watertight for m in solids) and not any(p.ConnectorIssues for p in pieces)
+    assert sum(m.volume for m in solids) == pytest.approx(export.expected_volume(chop), rel=1e-6)
+    assert (meshcut.to_manifold(solids[0]) ^ meshcut.to_manifold(solids[1])).volume() < 1e-6

@@ -10,7 +10,7 @@ import numpy as np
 
 import FreeCAD as App
 
-from ..core import connectors, meshcut
+from ..core import connectors, joints as core_joints, meshcut
 from ..core.connectors import ConnectorSettings
 from ..core.part import prepare_mesh
 from ..core.objectives import default_weights
@@ -177,11 +177,20 @@ def _set_connector_settings(chop, joints):
     chop.MinWall, chop.Seed = joints.min_wall, int(joints.seed)
 
 
-# Connector sizes follow the Chop's through expressions; the scaled ones keep their scale.
+# Connector sizes follow the Chop's through expressions; the scaled ones keep their scale (a
+# key's height is a fraction of a peg's length, core.joints.KEY_REACH).
 _FOLLOWED = {"Circumradius": "Circumradius", "Length": "ConnectorLength",
              "Clearance": "Clearance", "DepthClearance": "DepthClearance",
              "TipChamfer": "TipChamfer", "MinWall": "MinWall"}
-_SCALED = {"Circumradius", "Length"}
+
+
+def _scale(joint, prop):
+    """The factor a connector's property takes of the Chop's (1 for the unscaled)."""
+    if prop == "Circumradius":
+        return joint.scale
+    if prop == "Length":
+        return joint.scale * (core_joints.KEY_REACH if joint.kind == "key" else 1.0)
+    return 1.0
 
 
 def _add_connectors(doc, added, chop, layout, planes, pieces):
@@ -191,29 +200,37 @@ def _add_connectors(doc, added, chop, layout, planes, pieces):
         obj.Label = f"Connector {number}"
         obj.Chop, obj.Cut, obj.Section = chop, planes[joint.cut], joint.component
         obj.Male, obj.Female = pieces[joint.male], pieces[joint.female]
-        obj.Type = joint.kind.capitalize()       # pentagon, or dowel where no peg fits
+        obj.Type = joint.kind.capitalize()       # the component's: pentagon, key or dowel
         if App.GuiUp and obj.Type == "Dowel":
             obj.ViewObject.Visibility = True     # the pin is a piece to print
         for prop, chop_prop in _FOLLOWED.items():
-            scale = joint.scale if prop in _SCALED and abs(joint.scale - 1) > 1e-9 else None
+            scale = _scale(joint, prop)
             obj.setExpression(prop, f"{chop.Name}.{chop_prop}"
-                              + (f" * {scale:.6g}" if scale else ""))
-        obj.PlanePlacement = _on_plane(planes[joint.cut], joint.position, joint.axis)
+                              + (f" * {scale:.6g}" if abs(scale - 1) > 1e-9 else ""))
+        obj.PlanePlacement = _on_plane(planes[joint.cut], joint.position, joint.axis,
+                                       joint.direction)
         for piece in (obj.Male, obj.Female):
             piece.Connectors = piece.Connectors + [obj]
         made.append(obj)
     return made
 
 
-def _on_plane(plane, position, axis):
+def _on_plane(plane, position, axis, direction=None):
     """A connector's placement in its cut plane's coordinates: at ``position`` (world), with +z
-    along ``axis`` (world: ± the plane's normal)."""
+    along ``axis`` (world: ± the plane's normal) and, given a ``direction`` (world, in the
+    plane), +x along it."""
     inverse = plane.Placement.inverse()
     local = inverse.multVec(App.Vector(*position))
     local.z = 0.0
-    flip = plane.Placement.Rotation.multVec(features.Z).dot(App.Vector(*axis)) < 0
-    rotation = App.Rotation(App.Vector(1, 0, 0), 180) if flip else App.Rotation()
-    return App.Placement(local, rotation)
+    z = 1.0 if plane.Placement.Rotation.multVec(features.Z).dot(App.Vector(*axis)) >= 0 else -1.0
+    x = App.Vector(1, 0, 0)
+    if direction is not None:
+        x = inverse.Rotation.multVec(App.Vector(*direction))
+        x.z = 0.0
+        x.normalize()
+    y = App.Vector(0, 0, z).cross(x)
+    matrix = App.Matrix(x.x, y.x, 0, 0, x.y, y.y, 0, 0, 0, 0, z, 0, 0, 0, 0, 1)
+    return App.Placement(local, App.Rotation(matrix))
 
 
 def _drop_failed_connectors(doc, added, connectors, pieces, layout):

@@ -19,6 +19,7 @@ import FreeCAD as App
 import Import
 import MeshPart
 
+from ..core import joints as core_joints
 from . import features, shapes
 from .document import connectors_of, pieces_of, planes_of
 
@@ -425,6 +426,9 @@ def report(chop, input_path, files, timings, extra=None):
                        "pieces": [c.Male.Label, c.Female.Label],
                        "position_mm": list(placement.Base), "axis": list(axis),
                        "circumradius_mm": c.Circumradius.Value, "length_mm": c.Length.Value,
+                       **({"width_mm": 2 * core_joints.KEY_HALF_WIDTH * c.Circumradius.Value,
+                           "direction": list(placement.Rotation.multVec(App.Vector(1, 0, 0)))}
+                          if c.Type == "Key" else {}),
                        "clearance_mm": c.Clearance.Value,
                        "depth_clearance_mm": c.DepthClearance.Value,
                        "volume_change_mm3": features.Connector.volume_change(c)})

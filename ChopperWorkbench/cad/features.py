@@ -42,6 +42,17 @@ class Proxy:
                     setattr(obj, name, default)
             obj.setEditorMode(name, mode)
 
+    @staticmethod
+    def ensure_enumeration(obj, name, values):
+        """Give an enumeration its values, keeping the one chosen (a document from an older
+        version may have fewer)."""
+        current = obj.getEnumerationsOfProperty(name)
+        if current != values:
+            chosen = getattr(obj, name) if current else None
+            setattr(obj, name, values)
+            if chosen in values:
+                setattr(obj, name, chosen)
+
     def onDocumentRestored(self, obj):
         self.ensure_properties(obj)
         # A document written headless (the command line) has no view providers saved: give the
@@ -92,12 +103,11 @@ class Chop(Proxy):
         ("App::PropertyString", "Plan", "Result", "The search's plan (JSON)", None, 1),
         ("App::PropertyString", "Sections", "Result", "Cross-section components and why any has no connector (JSON)", None, 1),
     )
-    CONNECTOR_TYPES = ["Pentagon", "Dowel", "None"]
+    CONNECTOR_TYPES = ["Auto", "Pentagon", "Key", "Dowel", "None"]
 
     def ensure_properties(self, obj):
         super().ensure_properties(obj)
-        if not obj.getEnumerationsOfProperty("ConnectorType"):
-            obj.ConnectorType = self.CONNECTOR_TYPES
+        self.ensure_enumeration(obj, "ConnectorType", self.CONNECTOR_TYPES)
 
     def execute(self, obj):
         pass  # the search runs from a command, not on recompute: it would change the tree itself
@@ -186,36 +196,39 @@ class Piece(Proxy):
 
 class Connector(Proxy):
     """One connector on a cut: a pentagonal peg on the Male piece in a socket of the Female piece,
-    or (Dowel) a pin (this object's shape, printed as a piece of its own) in a hole through both.
-    PlanePlacement is its place in its cut plane's coordinates (z = 0 on the plane, +z into the
-    female piece), so it follows the plane when the plane moves."""
+    (Key) a rectangular tongue along a thin wall in a groove of the Female piece (Circumradius:
+    half its length; Length: its height), or (Dowel) a pin (this object's shape, printed as a
+    piece of its own) in a hole through both. PlanePlacement is its place in its cut plane's
+    coordinates (z = 0 on the plane, +z into the female piece, a key along x), so it follows the
+    plane when the plane moves."""
     TYPE = "Chopper::Connector"
     PROPERTIES = (
         ("App::PropertyLink", "Chop", "Connector", "The chop this connector belongs to", None, 1),
         ("App::PropertyLink", "Cut", "Connector", "The cut plane it sits on", None, 1),
         ("App::PropertyLinkHidden", "Male", "Connector", "The piece carrying the peg (dowel: the piece below)", None, 1),
         ("App::PropertyLinkHidden", "Female", "Connector", "The piece carrying the socket", None, 1),
-        ("App::PropertyEnumeration", "Type", "Connector", "Pentagon (peg and socket) or Dowel (pin and holes)", None, 1),
+        ("App::PropertyEnumeration", "Type", "Connector", "Pentagon (peg and socket), Key (tongue and groove, for thin walls) or Dowel (pin and holes)", None, 1),
         ("App::PropertyInteger", "Section", "Connector", "Its cross-section component: index into the Chop's Sections", 0, 1),
         ("App::PropertyPlacement", "PlanePlacement", "Connector", "Place on the cut plane, in the plane's coordinates", None, 0),
-        ("App::PropertyLength", "Circumradius", "Size", "Peg (or pin) circumradius", 5.0, 0),
+        ("App::PropertyLength", "Circumradius", "Size", "Peg (or pin) circumradius; a key's half-length (its width is half this)", 5.0, 0),
         ("App::PropertyLength", "Length", "Size", "How far it reaches into the mating piece", 10.0, 0),
         ("App::PropertyLength", "Clearance", "Size", "Gap between peg and socket walls", 0.2, 0),
         ("App::PropertyLength", "DepthClearance", "Size", "Gap at the bottom of the socket", 0.3, 0),
         ("App::PropertyLength", "TipChamfer", "Size", "Chamfer on the peg's tip", 0.4, 0),
-        ("App::PropertyLength", "MinWall", "Size", "Material required around the socket", 1.2, 0),
+        ("App::PropertyLength", "MinWall", "Size", "Material required around the socket (a key's groove: this, or the key's width where less)", 1.2, 0),
     )
-    TYPES = ["Pentagon", "Dowel"]
+    TYPES = ["Pentagon", "Dowel", "Key"]
 
     def ensure_properties(self, obj):
         super().ensure_properties(obj)
-        if not obj.getEnumerationsOfProperty("Type"):
-            obj.Type = self.TYPES
+        self.ensure_enumeration(obj, "Type", self.TYPES)
 
     def execute(self, obj):
         size = self.size(obj)
-        prism = (core_joints.pin(size.radius, size.length, size.chamfer) if size.kind == "dowel"
-                 else core_joints.peg(size.radius, size.length, size.chamfer, base=0.0))
+        make = {"dowel": lambda r, length, c: core_joints.pin(r, length, c),
+                "key": lambda r, length, c: core_joints.key(r, length, c, base=0.0),
+                "pentagon": lambda r, length, c: core_joints.peg(r, length, c, base=0.0)}
+        prism = make[size.kind](size.radius, size.length, size.chamfer)
         obj.Placement = self.placement(obj)
         obj.Shape = joints.placed(prism, obj.Placement)
 

@@ -1,18 +1,16 @@
 """Connector solids as OCC shapes, from the dimensions of core.joints (connector frame: the cut
-plane is z = 0, the axis +z, a pentagon's corner on +x)."""
+plane is z = 0, the axis +z, a pentagon's corner on +x, a key along x)."""
 
 import math
 
 import FreeCAD as App
 import Part
 
-from ..core.joints import APOTHEM
 
 
-def polygon(sides, radius, z):
-    """Closed wire of a regular polygon at height z, one corner on +x."""
-    points = [App.Vector(radius * math.cos(2 * math.pi * k / sides),
-                         radius * math.sin(2 * math.pi * k / sides), z) for k in range(sides)]
+def polygon(prism, z, inset=0.0):
+    """Closed wire of a prism's cross-section at height z, its sides moved in by ``inset``."""
+    points = [App.Vector(x, y, z) for x, y in prism.outline(inset)]
     return Part.makePolygon(points + points[:1])
 
 
@@ -22,11 +20,9 @@ def solid(prism):
         return _cylinder(prism)
     c = prism.chamfer
     if c <= 1e-6:
-        return Part.Face(polygon(prism.sides, prism.radius, prism.z0)).extrude(
-            App.Vector(0, 0, prism.z1 - prism.z0))
-    top = prism.radius - c / APOTHEM
-    wires = [polygon(prism.sides, prism.radius, prism.z0),
-             polygon(prism.sides, prism.radius, prism.z1 - c), polygon(prism.sides, top, prism.z1)]
+        return Part.Face(polygon(prism, prism.z0)).extrude(App.Vector(0, 0, prism.z1 - prism.z0))
+    wires = [polygon(prism, prism.z0), polygon(prism, prism.z1 - c),
+             polygon(prism, prism.z1, inset=c)]
     return Part.makeLoft(wires, True, True)
 
 

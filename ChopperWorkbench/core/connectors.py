@@ -9,7 +9,11 @@ Sizes suit the section: each component takes the largest connector of a ladder f
 preferred circumradius down to the smallest allowed that has a site where it fits: the socket
 (or dowel hole) enclosed by ``min_wall`` of material on every side, checked in the plane against
 the exact section and in depth against the input's distance field (with one pitch of margin for
-the field's error). The B-rep pieces are checked again after they are built (cad side)."""
+the field's error). A component too thin for the smallest peg takes a key (core.joints: a
+rectangular tongue along the wall in a groove), checked exactly in depth too: its groove's
+envelope must lie inside the sections of the piece at planes parallel to the cut, as deep as it
+reaches (a thin wall is narrower than the field's pitch). The B-rep pieces are checked again
+after they are built (cad side)."""
 
 import math
 import time
@@ -25,14 +29,16 @@ from . import anneal, joints
 from .candidates import plane_axes
 from .plan import ABOVE, BELOW
 
-KINDS = ("pentagon", "dowel", "none")
+KINDS = ("auto", "pentagon", "key", "dowel", "none")
 SIZE_STEP = 0.8              # each rung of the size ladder is this much smaller than the last
 MAX_SITES = 2000             # per component: a finer grid adds time, not better placements
+EXACT_SITES = 200            # per component and size: sites the field refused, checked exactly
 
 
 @dataclass
 class ConnectorSettings:
-    kind: str = "pentagon"          # pentagon (peg + socket) | dowel (holes + pin) | none
+    kind: str = "auto"              # auto (pentagon, key where no peg fits) | pentagon (peg +
+                                    # socket) | key (tongue + groove) | dowel (holes + pin) | none
     radius: float = 5.0             # preferred circumradius, mm
     min_radius: float = 2.0         # the smallest a thin section may shrink it to, mm
     length: float = None            # how far it reaches into the mating piece; default 2 × radius
@@ -71,9 +77,24 @@ class ConnectorSettings:
     def full_length(self):
         return float(self.length if self.length else 2.0 * self.radius)
 
-    def scales(self):
-        """Sizes tried, as fractions of (radius, length): 1, 0.8, 0.64 … down to min_radius."""
-        smallest = min(self.min_radius, self.radius) / self.radius
+    @property
+    def pegs(self):
+        """Whether components take pegs (or dowels) where they fit."""
+        return self.kind in ("auto", "pentagon", "dowel")
+
+    @property
+    def keys(self):
+        """Whether components take keys: all (key), or those too thin for a peg (auto)."""
+        return self.kind in ("auto", "key")
+
+    def scales(self, kind=None):
+        """Sizes tried, as fractions of (radius, length): 1, 0.8, 0.64 … down to min_radius;
+        for keys down to the thinnest key (joints.KEY_MIN_WALL × min_wall wide)."""
+        if kind == "key":
+            smallest = min(joints.KEY_MIN_WALL * self.min_wall / (2 * joints.KEY_HALF_WIDTH),
+                           self.radius) / self.radius
+        else:
+            smallest = min(self.min_radius, self.radius) / self.radius
         ladder = []
         s = 1.0
         while s > smallest * (1 + 1e-9):
@@ -82,9 +103,22 @@ class ConnectorSettings:
         return ladder + [smallest]
 
     def hole_radius(self, radius, kind=None):
-        """Circumradius of the socket/hole for a connector of circumradius ``radius``."""
-        make = joints.hole if (kind or self.kind) == "dowel" else joints.socket
+        """Circumradius of the socket/hole/groove for a connector of circumradius ``radius``
+        (of kind ``kind``; default this setting's, a peg for auto)."""
+        kind = kind or self.kind
+        if kind == "key":
+            slot = joints.groove(radius, 1.0, self.clearance, self.depth_clearance)
+            return math.hypot(slot.radius, slot.half_width)
+        make = joints.hole if kind == "dowel" else joints.socket
         return make(radius, 1.0, self.clearance, self.depth_clearance).radius
+
+    def reach(self, radius):
+        """How far (mm) a connector of circumradius ``radius`` reaches into the mating piece."""
+        return radius / self.radius * self.full_length
+
+    def key_size(self, radius):
+        """(height, groove wall) mm of a key of half-length ``radius``."""
+        return joints.KEY_REACH * self.reach(radius), joints.key_wall(radius, self.min_wall)
 
 
 @dataclass(eq=False)          # compared by identity: it holds arrays and a polygon
@@ -96,8 +130,9 @@ class Component:
     area: float                 # mm²
     centre: np.ndarray          # (3,) a point inside it, mm
     scale: float = None         # chosen size as a fraction of the preferred; None: none fits
-    kind: str = None            # the connector type it takes: the chosen one, or "dowel" where
-                                # no peg would leave its piece fitting the printer
+    kind: str = None            # the connector type it takes: a peg ("pentagon"), "dowel" where
+                                # no peg would leave its piece fitting the printer, "key" where
+                                # the wall is too thin for a peg
     reason: str = None          # why it has no connector
     polygon: Polygon = field(default=None, repr=False)   # in the plane's (u, v) coordinates
 
@@ -111,7 +146,7 @@ class Component:
 class Connector:
     """One connector: its base centre on the cut plane and its axis, from the male (peg) piece
     into the female (socket) piece. For a dowel both pieces hold a hole; ``male`` is the below
-    one by convention."""
+    one by convention. A key runs along ``direction`` (in the plane; None for the others)."""
     cut: int
     component: int              # index into Layout.components
     position: np.ndarray        # (3,) mm, on the plane
@@ -120,12 +155,15 @@ class Connector:
     female: int
     scale: float                # circumradius = scale × preferred radius, length likewise
     kind: str = "pentagon"
+    direction: np.ndarray = None
 
     def to_dict(self):
         return {"cut": self.cut, "component": self.component, "type": self.kind,
                 "position_mm": [float(c) for c in self.position],
                 "axis": [float(c) for c in self.axis], "male": self.male,
-                "female": self.female, "scale": self.scale}
+                "female": self.female, "scale": self.scale,
+                **({} if self.direction is None else
+                   {"direction": [float(c) for c in self.direction]})}
 
 
 @dataclass
@@ -158,33 +196,36 @@ def layout(mesh, plan, settings, printer=None, field=None, margin=0.0):
         from .fields import connector_field
         room = settings.search_room()      # the field the search used: same socket and wall
         field = connector_field(mesh, room["connector_radius"], room["min_wall"])
-    boxes = (_leaf_boxes(mesh, plan) if printer is not None and settings.kind == "pentagon"
+    boxes = (_leaf_boxes(mesh, plan) if printer is not None and settings.kind != "dowel"
              else None)
-    sites = [_sites(plan, c, settings, field, margin, boxes, printer) for c in components]
+    levels = _Levels(mesh, plan)
+    sites = [_sites(plan, c, settings, field, levels, margin, boxes, printer) for c in components]
     sited = time.perf_counter()
     positions = np.vstack([s[0] for s in sites] + [np.empty((0, 3))])
     axes = np.vstack([s[1] for s in sites] + [np.empty((0, 3))])
     both_sides = np.concatenate([s[2] for s in sites] + [np.empty(0, bool)])
+    directions = np.vstack([s[3] for s in sites] + [np.empty((0, 3))])
     owner = np.concatenate([np.full(len(s[0]), k) for k, s in enumerate(sites)] + [[]]).astype(int)
     scale = np.array([c.scale or 0.0 for c in components])
     radius = scale * settings.radius
     reach, envelope = _reach_and_envelope(
-        scale[owner], np.array([c.kind == "dowel" for c in components])[owner], settings)
+        scale[owner], np.array([c.kind for c in components], object)[owner], settings)
     pairs = interfering_pairs(positions, axes, reach, envelope,
                               plane=np.array([c.cut for c in components])[owner])
     area = np.array([c.area for c in components])
     chosen = anneal.place(positions, owner, radius, area, pairs, seed=settings.seed)
     connectors, dowel_room = [], []
     for i in chosen:
-        connectors.append(_connector(plan, components, int(owner[i]), positions[i], axes[i]))
+        connectors.append(_connector(plan, components, int(owner[i]), positions[i], axes[i],
+                                     directions[i]))
         dowel_room.append(bool(both_sides[i]))
     if boxes is not None:
         connectors = _fit_pegs(plan, connectors, dowel_room, components, boxes, printer,
                                settings)
         connectors = _without_interference(connectors, settings)
     connectors = _unblocked(plan, components, connectors, settings,
-                            lambda c, below: _sites(plan, c, settings, field, margin, boxes,
-                                                    printer, below_scale=below))
+                            lambda c, below: _sites(plan, c, settings, field, levels, margin,
+                                                    boxes, printer, below=below))
     for k, c in enumerate(components):
         if c.scale is not None and not c.reason and not any(j.component == k for j in connectors):
             c.reason = ("every site, at every size down to the smallest, interferes with a "
@@ -197,38 +238,46 @@ def _normal(plan, k):
     return np.asarray(plan.cuts[k].normal, float)
 
 
-def _connector(plan, components, k, position, axis):
+def _connector(plan, components, k, position, axis, direction):
     """Component k's connector at a site: the socket in the piece its axis points into."""
     c = components[k]
     female_above = axis @ _normal(plan, c.cut) > 0
     return Connector(c.cut, k, position, axis, male=c.below if female_above else c.above,
                      female=c.above if female_above else c.below, scale=float(c.scale),
-                     kind=c.kind)
+                     kind=c.kind, direction=direction if c.kind == "key" else None)
 
 
-def _reach_and_envelope(scale, dowel, settings):
-    """Per connector of size ``scale`` (× the preferred) and kind (``dowel`` or a peg): how far
-    its holes reach along its axis, (n, 2) mm from its base, and the radius of the capsule that
-    must stay clear of every other's, mm."""
-    depth = scale * settings.full_length + settings.depth_clearance
+def _reach_and_envelope(scale, kind, settings):
+    """Per connector of size ``scale`` (× the preferred) and ``kind`` (n,): how far its holes
+    reach along its axis, (n, 2) mm from its base, and the radius of the capsule that must stay
+    clear of every other's, mm (a key's: round its groove's envelope)."""
+    radius = np.asarray(scale, float) * settings.radius
+    kind = np.asarray(kind, object)
+    dowel, key = kind == "dowel", kind == "key"
+    height = np.where(key, joints.KEY_REACH, 1.0) * scale * settings.full_length
+    depth = height + settings.depth_clearance
     reach = np.stack([np.where(dowel, -depth, 0.0), depth], axis=-1)
-    radius = scale * settings.radius
     hole = np.where(dowel, settings.hole_radius(radius, "dowel"),
                     settings.hole_radius(radius, "pentagon"))
-    return reach, hole + 0.5 * settings.min_wall
+    wall = np.full(len(radius), settings.min_wall)
+    for i in np.flatnonzero(key):
+        hole[i] = settings.hole_radius(radius[i], "key")
+        wall[i] = settings.key_size(radius[i])[1]
+    return reach, hole + 0.5 * wall
 
 
 def _unblocked(plan, components, connectors, settings, sites_below):
     """The connectors, plus one for each component that had sites but got none because every
-    site met a connector of another cut: it tries the next smaller sizes (sites_below(component,
-    scale) gives the sites of the largest size below ``scale``, setting the component's scale and
-    kind), taking the site farthest from the connectors already placed that meets none of them."""
+    site met a connector of another cut: it tries the next smaller sizes, then keys
+    (sites_below(component, (kind, scale)) gives the sites of the next rung down the ladder,
+    setting the component's scale and kind), taking the site farthest from the connectors
+    already placed that meets none of them."""
     connectors = list(connectors)
     for k, c in enumerate(components):
         if c.scale is None or c.reason or any(j.component == k for j in connectors):
             continue
         while True:
-            positions, axes, _ = sites_below(c, c.scale)
+            positions, axes, _, directions = sites_below(c, (c.kind, c.scale))
             if not len(positions):
                 c.reason = None     # not too thin: blocked (the reason is set by the caller)
                 break
@@ -239,7 +288,8 @@ def _unblocked(plan, components, connectors, settings, sites_below):
                     placed = cKDTree([j.position for j in connectors])
                     ok = ok[np.argsort(-placed.query(positions[ok])[0], kind="stable")]
                 best = ok[0]
-                connectors.append(_connector(plan, components, k, positions[best], axes[best]))
+                connectors.append(_connector(plan, components, k, positions[best], axes[best],
+                                             directions[best]))
                 break
     return connectors
 
@@ -250,9 +300,8 @@ def _clear_sites(positions, axes, component, connectors, settings):
         return np.ones(len(positions), bool)
     count = len(positions)
     scale = np.concatenate([np.full(count, component.scale), [j.scale for j in connectors]])
-    dowel = np.concatenate([np.full(count, component.kind == "dowel"),
-                            [j.kind == "dowel" for j in connectors]])
-    reach, envelope = _reach_and_envelope(scale, dowel, settings)
+    kind = np.array([component.kind] * count + [j.kind for j in connectors], object)
+    reach, envelope = _reach_and_envelope(scale, kind, settings)
     pairs = interfering_pairs(np.vstack([positions, [j.position for j in connectors]]),
                               np.vstack([axes, [j.axis for j in connectors]]), reach, envelope)
     clear = np.ones(count, bool)
@@ -369,14 +418,32 @@ def _polygons(region):
     return [g for g in getattr(region, "geoms", []) if g.geom_type == "Polygon"]
 
 
-def _sites(plan, component, settings, field, margin=0.0, boxes=None, printer=None,
-           below_scale=None):
-    """Candidate sites of one component at the largest size that fits it (smaller than
-    ``below_scale`` when given): (positions (s, 3), axes (s, 3), room for a dowel's holes on
-    both sides (s,)), and component.scale / kind / reason set. Each site's axis points into the
-    piece that holds the socket: the one above when both could. With ``boxes`` (see
-    _leaf_boxes), a peg must also leave its piece fitting the printer; where none can, the
-    component takes dowels."""
+def _sites(plan, component, settings, field, levels, margin=0.0, boxes=None, printer=None,
+           below=None):
+    """Candidate sites of one component at the largest size that fits it (below the rung
+    ``below`` = (kind, scale) when given: a smaller peg, then keys): (positions (s, 3), axes
+    (s, 3), room for a dowel's holes on both sides (s,), directions (s, 3) of keys), and
+    component.scale / kind / reason set. Each site's axis points into the piece that holds the
+    socket: the one above when both could. With ``boxes`` (see _leaf_boxes), a peg must also
+    leave its piece fitting the printer; where none can, the component takes dowels. ``levels``
+    (_Levels) gives the sections that check a key's depth."""
+    below_kind, below_scale = below if below is not None else (None, None)
+    if settings.pegs and below_kind != "key":
+        found = _peg_sites(plan, component, settings, field, levels, margin, boxes, printer,
+                           below_scale)
+        if found is not None:
+            return found
+    if settings.keys:
+        found = _key_sites(plan, component, settings, levels, margin, boxes, printer,
+                           below_scale if below_kind == "key" else None)
+        if found is not None:
+            return found
+    component.reason = _no_room(component, settings, margin)
+    return np.empty((0, 3)), np.empty((0, 3)), np.empty(0, bool), np.empty((0, 3))
+
+
+def _peg_sites(plan, component, settings, field, levels, margin, boxes, printer, below):
+    """_sites for pegs (or dowels) smaller than ``below`` (a scale); None where none fits."""
     k = component.cut
     cut = plan.cuts[k]
     normal = np.asarray(cut.normal, float)
@@ -386,7 +453,7 @@ def _sites(plan, component, settings, field, margin=0.0, boxes=None, printer=Non
     cells = {BELOW: _leaf_cell(plan, component.below, k), ABOVE: _leaf_cell(plan, component.above, k)}
     dowel = None        # (scale, points, sites) for pins where pegs have room but do not fit
     for scale in settings.scales():
-        if below_scale is not None and scale >= below_scale * (1 - 1e-9):
+        if below is not None and scale >= below * (1 - 1e-9):
             continue
         r = scale * settings.radius
         hole = settings.hole_radius(r)
@@ -406,6 +473,15 @@ def _sites(plan, component, settings, field, margin=0.0, boxes=None, printer=Non
                     where = points[deep[side]] + (side * t) * normal
                     depth = _depth(field, cells[side], where)
                     deep[side][deep[side]] = depth >= needed
+            # The field errs by a pitch, which a wall not much thicker than the socket does not
+            # have: where it says no, ask the sections (a few sites, evenly spread).
+            doubt = np.flatnonzero(~deep[side])[::max(1, int(np.sum(~deep[side])) // EXACT_SITES)]
+            if len(doubt):
+                discs = shapely.buffer(shapely.points(u[doubt], v[doubt]),
+                                       needed / math.cos(math.pi / 16), quad_segs=4)
+                leaf = component.above if side == ABOVE else component.below
+                deep[side][doubt] = levels.contain(k, leaf, side, t1 + settings.min_wall,
+                                                   0.5 * hole, discs)
             ok[side] = deep[side].copy()
             if boxes is not None and ok[side].any():   # the peg sticks out of the other piece
                 male = component.below if side == ABOVE else component.above
@@ -419,23 +495,146 @@ def _sites(plan, component, settings, field, margin=0.0, boxes=None, printer=Non
             direction = np.where(ok[ABOVE], 1.0, -1.0)
         both = deep[ABOVE] & deep[BELOW]
         if usable.any():
-            component.scale, component.kind = float(scale), settings.kind
-            return points[usable], direction[usable, None] * normal, both[usable]
+            component.scale = float(scale)
+            component.kind = "dowel" if settings.kind == "dowel" else "pentagon"
+            return points[usable], direction[usable, None] * normal, both[usable], \
+                np.zeros((np.count_nonzero(usable), 3))
         if dowel is None and both.any():
             dowel = (scale, points[both])
     if dowel is not None:   # a pin, a piece of its own, sticks out of neither piece
         component.scale, component.kind = float(dowel[0]), "dowel"
         count = len(dowel[1])
-        return dowel[1], np.tile(normal, (count, 1)), np.ones(count, bool)
+        return dowel[1], np.tile(normal, (count, 1)), np.ones(count, bool), np.zeros((count, 3))
+    return None
+
+
+def _key_sites(plan, component, settings, levels, margin, boxes, printer, below):
+    """_sites for keys smaller than ``below`` (a scale); None where none fits. A key runs along
+    the wall: across the direction to the section's nearest edge. Its groove's envelope must lie
+    in the female piece's sections down to the groove's bottom wall, its footprint in the male
+    piece's down to its wall, exactly (shapely, sections at planes parallel to the cut)."""
+    k = component.cut
+    cut = plan.cuts[k]
+    normal = np.asarray(cut.normal, float)
+    axes = plane_axes(normal)
+    polygon = component.polygon
+    c, dc = settings.clearance, settings.depth_clearance
+    leaf = {ABOVE: component.above, BELOW: component.below}
+    for scale in settings.scales("key"):
+        if below is not None and scale >= below * (1 - 1e-9):
+            continue
+        r = scale * settings.radius
+        half_width = joints.KEY_HALF_WIDTH * r
+        height, wall = settings.key_size(r)
+        envelope = (r + c + wall + margin, half_width + c + wall + margin)
+        u, v = _inset_samples(polygon, envelope[1], _spacing(polygon, r))
+        if not len(u):
+            continue
+        centres = np.column_stack([u, v])
+        along = _along_wall(polygon, centres)
+        outline = _rectangles(centres, along, *envelope)
+        fits = shapely.contains(polygon, outline)
+        centres, along, outline = centres[fits], along[fits], outline[fits]
+        if not len(centres):
+            continue
+        footprint = _rectangles(centres, along, r, half_width)
+        ok = {}
+        for side in (ABOVE, BELOW):
+            deep = levels.contain(k, leaf[side], side, height + dc + wall, 0.5 * half_width,
+                                  outline)
+            rooted = levels.contain(k, leaf[-side], -side, wall, 0.5 * half_width, footprint)
+            ok[side] = deep & rooted
+        points = cut.offset * normal + centres[:, :1] * axes[0] + centres[:, 1:] * axes[1]
+        if boxes is not None:           # the tongue sticks out of the male piece
+            for side in (ABOVE, BELOW):
+                if ok[side].any():
+                    ok[side][ok[side]] = _peg_fits(boxes[leaf[-side]], points[ok[side]],
+                                                   side * normal, axes, r, height, printer)
+        usable = ok[ABOVE] | ok[BELOW]
+        if usable.any():
+            component.scale, component.kind = float(scale), "key"
+            direction = np.where(ok[ABOVE], 1.0, -1.0)[usable, None] * normal
+            along3 = along[usable, :1] * axes[0] + along[usable, 1:] * axes[1]
+            return points[usable], direction, np.zeros(len(direction), bool), along3
+    return None
+
+
+def _along_wall(polygon, centres):
+    """(s, 2) unit directions in the plane along the wall at each centre: across the line to
+    the nearest point of the section's edge."""
+    edge = polygon.boundary
+    nearest = shapely.get_coordinates(shapely.shortest_line(shapely.points(centres), edge))[1::2]
+    across = centres - nearest
+    length = np.linalg.norm(across, axis=1)
+    across = np.where(length[:, None] > 1e-12, across / np.maximum(length, 1e-300)[:, None],
+                      [1.0, 0.0])
+    return np.column_stack([-across[:, 1], across[:, 0]])
+
+
+def _rectangles(centres, along, half_length, half_width):
+    """shapely rectangles (s,) centred on ``centres`` (s, 2), long side along ``along``."""
+    across = np.column_stack([-along[:, 1], along[:, 0]])
+    a, b = half_length * along, half_width * across
+    corners = np.stack([centres + a + b, centres - a + b, centres - a - b, centres + a - b],
+                       axis=1)
+    return shapely.polygons(corners)
+
+
+class _Levels:
+    """Sections of the mesh at planes parallel to a cut, each clipped to one leaf's cell,
+    cached: they check in depth a key's groove and footprint (exactly, where a distance field
+    of a thin wall would not)."""
+
+    def __init__(self, mesh, plan):
+        self.mesh, self.plan, self.cache = mesh, plan, {}
+
+    def region(self, k, leaf, t):
+        key = (k, leaf, round(t, 6))
+        if key not in self.cache:
+            cut = self.plan.cuts[k]
+            normal = np.asarray(cut.normal, float)
+            axes = plane_axes(normal)
+            section = _plane_section(self.mesh, normal, cut.offset + t, axes)
+            extent = 4.0 * float(np.linalg.norm(np.ptp(self.mesh.bounds, axis=0))) + 1.0
+            region = _clip(section, _leaf_cell(self.plan, leaf, k), normal, cut.offset + t,
+                           axes, extent) if not section.is_empty else section
+            self.cache[key] = region
+        return self.cache[key]
+
+    def contain(self, k, leaf, side, depth, step, shapes):
+        """(s,) whether each shape (in the cut's (u, v)) lies in the leaf's sections from just
+        off the cut to ``depth`` mm on ``side``, planes at most ``step`` apart."""
+        inside = np.ones(len(shapes), bool)
+        pitch = 2.0 ** math.floor(math.log2(max(step, 1e-3)))   # shared by the sizes tried
+        planes = joints.OFF_PLANE_MM + pitch * np.arange(int(np.ceil(depth / pitch)))
+        for t in np.append(planes[planes < depth], depth):
+            if not inside.any():
+                break
+            region = self.region(k, leaf, side * t)
+            if region.is_empty:
+                return np.zeros(len(shapes), bool)
+            inside[inside] = shapely.contains(region, shapes[inside])
+        return inside
+
+
+def _no_room(component, settings, margin):
+    """Why the component has no connector of any kind it may take."""
+    widest = _inscribed_radius(component.polygon)
     smallest = min(settings.min_radius, settings.radius)
-    widest = _inscribed_radius(polygon)
-    component.reason = (f"too thin for a connector of circumradius {smallest:g} mm with "
-                        f"{settings.min_wall:g} mm walls (widest inscribed radius "
-                        f"{widest:.1f} mm)" if widest < settings.hole_radius(smallest)
-                        + settings.min_wall + margin else
-                        f"no room behind the section for a socket {smallest:g} mm across and "
-                        f"{smallest / settings.radius * settings.full_length:g} mm deep")
-    return np.empty((0, 3)), np.empty((0, 3)), np.empty(0, bool)
+    if settings.keys:
+        r = settings.scales("key")[-1] * settings.radius
+        height, wall = settings.key_size(r)
+        thinnest = 2 * (joints.KEY_HALF_WIDTH * r + settings.clearance + wall + margin)
+        if 2 * widest < thinnest:
+            return (f"too thin for a connector: the thinnest key needs a {thinnest:.1f} mm wall "
+                    f"and the section is {2 * widest:.1f} mm at its widest")
+        return (f"no room behind the section for a key's groove {height + settings.depth_clearance:.1f} "
+                f"mm deep with {wall:g} mm walls (the wall turns or ends within that depth)")
+    if widest < settings.hole_radius(smallest) + settings.min_wall + margin:
+        return (f"too thin for a connector of circumradius {smallest:g} mm with "
+                f"{settings.min_wall:g} mm walls (widest inscribed radius {widest:.1f} mm)")
+    return (f"no room behind the section for a socket {smallest:g} mm across and "
+            f"{settings.reach(smallest):g} mm deep")
 
 
 def _fit_pegs(plan, connectors, dowel_room, components, boxes, printer, settings):
@@ -481,7 +680,7 @@ def _without_interference(connectors, settings):
     if len(connectors) < 2:
         return connectors
     reach, envelope = _reach_and_envelope(np.array([j.scale for j in connectors]),
-                                          np.array([j.kind == "dowel" for j in connectors]),
+                                          np.array([j.kind for j in connectors], object),
                                           settings)
     pairs = interfering_pairs(np.array([j.position for j in connectors]),
                               np.array([j.axis for j in connectors]), reach, envelope)

@@ -471,26 +471,19 @@ def cut_cell(mesh, steps):
     return piece
 
 
-CIRCLE_SEGMENTS = 48
-
-
 def prism_manifold(prism, matrix):
-    """A manifold3d solid of a core.joints.Prism placed by ``matrix`` (4, 4). A circle becomes the
-    inscribed polygon of CIRCLE_SEGMENTS sides, for pins and holes alike, so the gap between a
-    pin and its hole stays the clearance (times cos(π/48) at the flats)."""
+    """A manifold3d solid of a core.joints.Prism placed by ``matrix`` (4, 4). A circle becomes its
+    inscribed polygon (core.joints.CIRCLE_SEGMENTS sides), for pins and holes alike, so the gap
+    between a pin and its hole stays the clearance (times cos(π/48) at the flats)."""
     import manifold3d
-    sides = prism.sides or CIRCLE_SEGMENTS
-    angles = 2 * np.pi * np.arange(sides) / sides
-    ring = np.stack([np.cos(angles), np.sin(angles), np.zeros(sides)], axis=1)
     c = prism.chamfer
-    bevel = c / np.cos(np.pi / sides) if prism.sides else c
-    levels = [(prism.z0 + (c if prism.both_ends else 0.0), prism.radius),
-              (prism.z1 - c, prism.radius)]
+    levels = [(prism.z0 + (c if prism.both_ends else 0.0), 0.0), (prism.z1 - c, 0.0)]
     if c > 0:
-        levels.append((prism.z1, prism.radius - bevel))
+        levels.append((prism.z1, c))
         if prism.both_ends:
-            levels.append((prism.z0, prism.radius - bevel))
-    points = np.vstack([ring * r + [0.0, 0.0, z] for z, r in levels])
+            levels.append((prism.z0, c))
+    points = np.vstack([np.column_stack([prism.outline(inset), np.full(len(prism.outline()), z)])
+                        for z, inset in levels])
     solid = manifold3d.Manifold.hull_points(np.ascontiguousarray(points))
     return solid.transform(np.ascontiguousarray(np.asarray(matrix, float)[:3, :4]))
 

@@ -15,7 +15,8 @@ from . import preferences
 
 translate = FreeCAD.Qt.translate
 CUSTOM = "Custom"
-TYPES = [("pentagon", "Pentagonal peg and socket"), ("dowel", "Dowel pin and holes"),
+TYPES = [("auto", "Pegs, keys on thin walls"), ("pentagon", "Pentagonal peg and socket"),
+         ("key", "Key and groove (thin walls)"), ("dowel", "Dowel pin and holes"),
          ("none", "None (glue)")]
 POLL_MS = 100
 ACTIVE = []     # the panel on screen, for scripts and tests: ACTIVE[0]
@@ -115,7 +116,7 @@ class ChopTaskPanel:
         self.clearance = _spin(defaults["clearance"], 0.0, 2.0, 0.05)
         self.depth_clearance = _spin(defaults.get("depth_clearance", 0.3), 0.0, 5.0, 0.05)
         kinds = [k for k, _ in TYPES]
-        self.kind.setCurrentIndex(kinds.index(defaults.get("connector_type", "pentagon")))
+        self.kind.setCurrentIndex(kinds.index(defaults.get("connector_type", "auto")))
         grid.addRow(translate("Chopper", "Type"), self.kind)
         grid.addRow(translate("Chopper", "Circumradius"), self.radius)
         grid.addRow(translate("Chopper", "Smallest circumradius"), self.min_radius)
