@@ -27,12 +27,19 @@ def read_back(out, App, printer):
     return report
 
 
+def thin_plate(tmp_path):
+    """An STL of a 320 × 60 × 2 mm plate: thinner than the thinnest key (2.2 mm at the defaults)."""
+    import trimesh
+    path = tmp_path / "plate.stl"
+    trimesh.creation.box((320, 60, 2)).export(path)
+    return str(path)
+
+
 def test_allowed_missing_connectors_exit_0_with_one_warning(tmp_path, App):
     """The corpus runs (test_corpus.py) use defaults; this is the flag that accepts glue."""
-    case = model_case("moon_wrench.stl")
     out = tmp_path / "out"
-    code, stdout, stderr = chopper(case["path"], "--scale", case["scale"], "--printer",
-                                   "200x200x200", "--out", out, "--allow-missing-connectors")
+    code, stdout, stderr = chopper(thin_plate(tmp_path), "--printer", "200x200x200", "--out",
+                                   out, "--allow-missing-connectors")
     assert code == 0, stderr
     assert "step 1:" in stdout                   # one progress line per beam step
     (line,) = stderr.strip().splitlines()
@@ -53,19 +60,32 @@ def test_glue_only_pieces_hold_exactly_the_input(tmp_path, App):
 
 
 def test_thin_model_is_chopped_glued_and_exits_2_with_the_way_out(tmp_path, App):
-    """6 mm thick: no 2 mm peg has 1.2 mm walls in it. The pieces are written, complete and
-    checked, the sections left for glue are listed, and the run says so in one line, exit 2."""
-    case = model_case("moon_wrench.stl")
+    """2 mm thick: no key has its walls in it. The pieces are written, complete and checked,
+    the sections left for glue are listed, and the run says so in one line, exit 2."""
     out = tmp_path / "o"
-    code, _, stderr = chopper(case["path"], "--scale", case["scale"], "--printer", "200x200x200",
-                              "--out", out)
+    code, _, stderr = chopper(thin_plate(tmp_path), "--printer", "200x200x200", "--out", out)
     assert code == 2
     assert len(stderr.strip().splitlines()) == 1
     assert "must be glued" in stderr and "the pieces are written" in stderr
     assert "--allow-missing-connectors" in stderr and "--connector none" in stderr
     report = read_back(out, App, (200.0, 200.0, 200.0))
     assert len(report["pieces"]) >= 2 and report["sections_without_connector"]
-    assert all("too thin" in s["reason"] for s in report["sections_without_connector"])
+    assert all("too thin" in s["reason"] and "2.2 mm wall" in s["reason"]
+               for s in report["sections_without_connector"])
+
+
+def test_a_wall_too_thin_for_a_peg_is_keyed(tmp_path, App):
+    """6 mm thick (moon_wrench at 3×): no 2 mm peg has its 1.2 mm walls in it; keys join it."""
+    case = model_case("moon_wrench.stl")
+    out = tmp_path / "k"
+    code, _, stderr = chopper(case["path"], "--scale", case["scale"], "--printer", "200x200x200",
+                              "--out", out, "--quiet")
+    assert code == 0, stderr
+    report = read_back(out, App, (200.0, 200.0, 200.0))
+    assert report["connectors"] and not report["sections_without_connector"]
+    assert {c["type"] for c in report["connectors"]} == {"key"}
+    assert all(c["width_mm"] == pytest.approx(0.5 * c["circumradius_mm"])
+               for c in report["connectors"])
 
 
 @pytest.mark.parametrize("suffix", [".step", ".stl"])
