@@ -15,7 +15,6 @@ import time
 import traceback
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
-VOLUME_TOLERANCE = 1e-4
 # A model that needs more pieces than this (by its volume alone) has the wrong units or printer:
 # the search would run for hours.
 MAX_PIECES = 1000
@@ -407,7 +406,7 @@ def _check_pieces(chop):
     too_big = [p.Label for p in pieces if not p.FitsPrinter]
     if too_big:
         raise RuntimeError(f"{', '.join(too_big)} does not fit the printer")
-    if not volume_check(chop, VOLUME_TOLERANCE)[0]:
+    if not volume_check(chop).ok:
         total, expected = sum(piece_volume(p) for p in pieces), expected_volume(chop)
         raise RuntimeError(f"pieces hold {total:.1f} mm³ but should hold {expected:.1f} mm³ "
                            "(the input's volume with the connectors' pegs and sockets)")

@@ -383,12 +383,12 @@ def test_a_thin_curved_shell_is_measured_within_its_own_error(App):
     normal, offset = (0.3, 0.1, 0.95), 10.0
     halves = [shapes.cut_piece(bowl, [(normal, offset, side)]) for side in (-1, 1)]
     assert shapes.volumes_add_up([shapes.volumes(h) for h in halves], whole, 1e-4)[0]
-    assert shapes.shapes_add_up(halves, bowl, 1e-4)[0]
+    assert shapes.shapes_add_up(halves, bowl, 1e-4).ok
     lost = shapes.cut_piece(halves[1], [(normal, offset + 3.0, 1)])   # a 3 mm band gone
     assert lost.Volume < halves[1].Volume - 2 * whole[2]
     assert not shapes.volumes_add_up([shapes.volumes(halves[0]), shapes.volumes(lost)],
                                      whole, 1e-4)[0]
-    assert not shapes.shapes_add_up([halves[0], lost], bowl, 1e-4)[0]
+    assert not shapes.shapes_add_up([halves[0], lost], bowl, 1e-4).ok
 
 
 @pytest.mark.parametrize("normal, offset", [((0, 0, 1), 430.0), ((1, 0, 0), -180.0),

@@ -305,7 +305,7 @@ def test_keys_join_a_thin_wall_at_the_set_clearance_and_print_on_their_cut_faces
     change = sum(features.Connector.volume_change(c) for c in joined)
     assert change < 0                                   # each groove is larger than its key
     assert total == pytest.approx(chop.Source.Shape.Volume + change, rel=1e-9)
-    assert export.volume_check(chop, 1e-6)[0]
+    assert export.volume_check(chop, 1e-6).ok
 
 
 def test_a_clearance_edit_moves_every_key(doc):

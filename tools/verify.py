@@ -9,6 +9,7 @@ from a file of several solids is checked solid by solid.
 
     .venv/bin/python tools/verify.py OUT_DIR        # prints the problems, exit 1 if any"""
 
+import functools
 import itertools
 import json
 import os
@@ -22,10 +23,22 @@ FIT_MM = 1e-3
 
 
 class Piece:
-    def __init__(self, entry, vertices, volumes, solid):
+    def __init__(self, entry, vertices, solid, volume=None):
         self.name, self.entry = entry["name"], entry
         self.vertices, self.solid = vertices, solid         # solid: a Part shape or a manifold
-        self.volumes = np.asarray(volumes, float)    # (OCC's, precise, its error), mm³
+        self.volume = volume        # a mesh's; a STEP piece's are measured when asked
+
+    @property
+    def occ_volume(self):
+        return self.volume if self.volume is not None else float(self.solid.Volume)
+
+    @functools.cached_property
+    def volumes(self):
+        """(OCC's, precise, its error), mm³ (the precise one takes a while on curved shells)."""
+        if self.volume is not None:
+            return np.array([self.volume, self.volume, 0.0])
+        from ChopperWorkbench.cad import shapes
+        return shapes.volumes(self.solid)
 
 
 def check_folder(out):
@@ -86,8 +99,12 @@ def check_solid(out, report):
     change = sum(c.get("volume_change_mm3", 0.0) for c in report["connectors"])
     whole = [report["input"].get("volume_occ_mm3", volume), volume,
              report["input"].get("volume_error_mm3", 0.0)]
-    ok, error = shapes.volumes_add_up([p.volumes for p in pieces if not p.entry.get("pin")],
-                                      whole, VOLUME_RTOL, change)
+    solids = [p for p in pieces if not p.entry.get("pin")]
+    wanted = whole[0] + change          # OCC's first: where they add up, nothing is lost
+    ok = abs(sum(p.occ_volume for p in solids) - wanted) <= VOLUME_RTOL * abs(wanted)
+    if not ok:
+        ok, error = shapes.volumes_add_up([p.volumes for p in solids], whole, VOLUME_RTOL,
+                                          change)
     if not ok:
         total = sum(p.volumes[1] for p in pieces if not p.entry.get("pin"))
         problems.append(f"the pieces hold {total:.7g} mm³, but the input and its connectors "
@@ -107,7 +124,7 @@ def _read(out, entry):
                 shell.isClosed() for solid in shape.Solids for shell in solid.Shells):
             raise ValueError(f"{entry['step']} is not a valid closed solid")
         vertices, _ = shapes.tessellate(shape, 0.02)
-        return Piece(entry, np.asarray(vertices, float), shapes.volumes(shape), shape)
+        return Piece(entry, np.asarray(vertices, float), shape)
     import trimesh
     from ChopperWorkbench.core import meshcut
     mesh = trimesh.load(os.path.join(out, entry["stl"]), force="mesh")
@@ -118,8 +135,8 @@ def _read(out, entry):
         if abs(again.volume - mesh.volume) > 1e-6 * mesh.volume:
             raise ValueError(f"{entry['3mf']} holds {again.volume:.7g} mm³, its STL "
                              f"{mesh.volume:.7g}")
-    return Piece(entry, np.asarray(mesh.vertices, float), [mesh.volume, mesh.volume, 0.0],
-                 meshcut.to_manifold(mesh))
+    return Piece(entry, np.asarray(mesh.vertices, float), meshcut.to_manifold(mesh),
+                 float(mesh.volume))
 
 
 def _common_volume(a, b):

@@ -374,16 +374,20 @@ def _connector_change(chop):
     return sum(features.Connector.volume_change(c) for c in connectors_of(chop))
 
 
-def volume_check(chop, rtol):
-    """(ok, relative error): the pieces hold the input's volume and the connectors' change, by
-    either of two measurements, each within its error (shapes.volumes_add_up); a mesh chop by
-    its meshes' volumes."""
+VOLUME_RTOL = 1e-4     # the pieces hold the input's volume and the connectors' change to this
+
+
+def volume_check(chop, rtol=VOLUME_RTOL):
+    """A shapes.Balance: whether the pieces hold the input's volume and the connectors' change,
+    by OCC's volumes or, failing that, the tessellated ones, each within its error
+    (shapes.shapes_add_up); a mesh chop by its meshes' volumes (method "mesh")."""
     source = chop.Source
     if source.isDerivedFrom("Mesh::Feature"):
-        total = sum(piece_volume(p) for p in pieces_of(chop))
-        expected = expected_volume(chop)
-        error = abs(total - expected) / expected
-        return error <= rtol, error
+        parts = [piece_volume(p) for p in pieces_of(chop)]
+        whole = source_volume(chop)[0]
+        expected = whole + _connector_change(chop)
+        error = abs(sum(parts) - expected) / expected
+        return shapes.Balance(error <= rtol, error, "mesh", whole, parts)
     return shapes.shapes_add_up([p.Shape for p in pieces_of(chop)], source.Shape, rtol,
                                 _connector_change(chop))
 
@@ -397,16 +401,20 @@ def source_volume(chop):
 
 
 def report(chop, input_path, files, timings, extra=None):
-    """The report.json dictionary (schema chopper-report/1) for a recomputed chop."""
-    volume, box = source_volume(chop)
+    """The report.json dictionary (schema chopper-report/1) for a recomputed chop. Volumes are
+    the measurement by which they add up (volume_check: OCC's, unless only the tessellated
+    ones do; input.volume_method says which)."""
+    balance = volume_check(chop)
+    box = chop.Source.Mesh.BoundBox if chop.Source.isDerivedFrom("Mesh::Feature") \
+        else chop.Source.Shape.BoundBox
     plan = features.plan_of(chop)
     planes = planes_of(chop)
     pieces = []
     by_name = {f["name"]: f for f in files}
-    for piece in pieces_of(chop):
+    for piece, volume in zip(pieces_of(chop), balance.parts):
         extents = piece.PrintExtents
         pieces.append({**by_name.get(piece.Label, {"name": piece.Label}),
-                       "volume_mm3": piece_volume(piece),
+                       "volume_mm3": volume,
                        "print_rotation": features.Piece.print_rotation(piece).tolist(),
                        "print_extents_mm": [extents.x, extents.y, extents.z],
                        "fits": bool(piece.FitsPrinter),
@@ -442,10 +450,12 @@ def report(chop, input_path, files, timings, extra=None):
         cuts.append({"name": plane.Label, "normal": list(normal), "offset_mm": offset,
                      "piece": plane.Splits})
     return {"schema": REPORT_SCHEMA,
-            "input": {"path": os.path.abspath(input_path), "volume_mm3": volume,
+            "input": {"path": os.path.abspath(input_path), "volume_mm3": balance.whole,
+                      "volume_method": balance.method,
                       **({} if chop.Source.isDerivedFrom("Mesh::Feature") else
-                         {"volume_occ_mm3": float(chop.Source.Shape.Volume),
-                          "volume_error_mm3": shapes.precise_volume_error(chop.Source.Shape)}),
+                         {"volume_occ_mm3": float(chop.Source.Shape.Volume)}),
+                      **({} if balance.whole_error is None else
+                         {"volume_error_mm3": balance.whole_error}),
                       "bbox_mm": [box.XLength, box.YLength, box.ZLength]},
             "printer_mm": features.Chop.printer(chop).tolist(),
             "pieces": pieces,

@@ -1,6 +1,8 @@
 """The pure shape API: OCC cutting, tessellation and fit measurement on Part.Shape objects.
 The document features call these; nothing here touches a document."""
 
+from dataclasses import dataclass
+
 import numpy as np
 
 import FreeCAD as App
@@ -127,14 +129,33 @@ def volumes_add_up(parts, whole, rtol, change=0.0):
     return bool(np.any(gaps <= allowed)), float(np.min(gaps / np.abs(wanted)))
 
 
+@dataclass
+class Balance:
+    """How the volumes of parts add up to a whole's: ``ok`` and the relative ``error`` by the
+    measurement ``method`` ("occ": OCC's integration; "tessellated": precise_volume, when OCC's
+    did not add up), whose volumes these are (mm³; ``whole_error``: the bound on the whole's
+    tessellated volume, None for OCC's)."""
+    ok: bool
+    error: float
+    method: str
+    whole: float
+    parts: list
+    whole_error: float = None
+
+
 def shapes_add_up(parts, whole, rtol, change=0.0):
     """volumes_add_up for shapes, measuring precisely only when OCC's volumes do not add up
-    within ``rtol`` (a fine tessellation of a large curved shell takes a minute)."""
+    within ``rtol`` (a fine tessellation of a large curved shell takes a minute). A Balance."""
+    occ = [float(p.Volume) for p in parts]
     wanted = float(whole.Volume) + change
-    gap = abs(sum(float(p.Volume) for p in parts) - wanted) / abs(wanted)
+    gap = abs(sum(occ) - wanted) / abs(wanted)
     if gap <= rtol:
-        return True, gap
-    return volumes_add_up([volumes(p) for p in parts], volumes(whole), rtol, change)
+        return Balance(True, gap, "occ", float(whole.Volume), occ)
+    measured = [volumes(p) for p in parts]
+    whole_volumes = volumes(whole)
+    ok, error = volumes_add_up(measured, whole_volumes, rtol, change)
+    return Balance(ok, error, "tessellated", float(whole_volumes[1]),
+                   [float(m[1]) for m in measured], float(whole_volumes[2]))
 
 
 def solid_from_mesh(mesh):
