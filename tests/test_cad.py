@@ -388,7 +388,11 @@ def test_a_thin_curved_shell_is_measured_within_its_own_error(App):
     assert lost.Volume < halves[1].Volume - 2 * whole[2]
     assert not shapes.volumes_add_up([shapes.volumes(halves[0]), shapes.volumes(lost)],
                                      whole, 1e-4)[0]
-    assert not shapes.shapes_add_up([halves[0], lost], bowl, 1e-4).ok
+    balance = shapes.shapes_add_up([halves[0], lost], bowl, 1e-4)
+    assert not balance.ok
+    # OCC's volumes did not add up, so the tessellated ones were measured, with their bound
+    assert balance.method == "tessellated" and balance.whole_error == pytest.approx(whole[2])
+    assert sum(balance.parts) < balance.whole - 2 * whole[2]
 
 
 @pytest.mark.parametrize("normal, offset", [((0, 0, 1), 430.0), ((1, 0, 0), -180.0),

@@ -132,6 +132,7 @@ def test_fcstd_input_takes_the_labelled_solid(tmp_path, App):
     assert code == 0, stderr
     report = read_back(tmp_path / "o", App, (200.0, 200.0, 200.0))
     assert report["input"]["volume_mm3"] == pytest.approx(300 * 40 * 40, rel=1e-6)
+    assert report["input"]["volume_method"] == "occ"       # OCC's volumes added up
     assert open(path, "rb").read() == before           # the input document is untouched
     code, _, stderr = chopper(path, "--object", "Nope", "--printer", "200x200x200",
                               "--out", tmp_path / "o2")
@@ -188,6 +189,7 @@ def test_open_mesh_is_repaired_with_a_warning(tmp_path, App):
     assert "repaired" in stderr and "filled 1 hole" in stderr
     report = read_back(tmp_path / "o", App, (200.0, 200.0, 200.0))
     assert report["input"]["volume_mm3"] == pytest.approx(300 * 50 * 50, rel=1e-9)
+    assert report["input"]["volume_method"] == "mesh"
     assert path.read_bytes() == before                       # the input file is untouched
 
 
