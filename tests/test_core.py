@@ -160,10 +160,12 @@ def test_lazy_sections_give_the_same_plan_as_measuring_every_normal(model, monke
     mesh = prepare_mesh(mesh.vertices, mesh.faces)
     # On the dumbbell, glue in the neck (half a part at weight 1) costs more than the extra
     # part of cutting both ends off at weight 3: two cuts, the second bounded by the first.
+    # (Pegs only: keys would join the neck at a twentieth of a part.)
     weights = dict(default_weights(True), connector=3.0 if model == "dumbbell" else 1.0)
     settings = SearchSettings(printer=(200, 200, 200), beam_width=3, plane_spacing=10,
                               normal_count=25, workers=1, weights=weights,
-                              **ConnectorSettings(radius=5, min_radius=5).search_room())
+                              **ConnectorSettings("pentagon", radius=5,
+                                                  min_radius=5).search_room())
     from ChopperWorkbench.core.candidates import CandidateBatch
     row, rows, seen = CandidateBatch.row, [], []
 

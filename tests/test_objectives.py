@@ -146,13 +146,29 @@ def test_each_section_without_a_connector_costs_its_own_missing_cost():
     at the peer's settings was cut into 8 parts with 12 glued sections instead of 4 parts)."""
     class Allowed:
         connectors_required = False
+        thin_wall_joints = False
         theta0 = 4
     worst, missing = np.array([0.0, 12.0, 3.0, 0.0]), np.array([2, 0, 1, 0])
-    value = objectives._connector_value(Allowed(), worst, missing)
+    none = np.zeros(4, int)
     cost = objectives.MISSING_CONNECTOR_PARTS / 4
-    assert value.tolist() == [2 * cost, 12.0 - objectives.CONNECTOR_RATIO_LIMIT, cost, 0.0]
+    expected = [2 * cost, 12.0 - objectives.CONNECTOR_RATIO_LIMIT, cost, 0.0]
+    # sampled components without a peg site and those too thin to sample cost alike
+    assert objectives._connector_value(Allowed(), worst, missing, none).tolist() == expected
+    assert objectives._connector_value(Allowed(), worst, none, missing).tolist() == expected
+    # where keys will join the sampled ones (walls), they cost a tie-break, the others glue
+    Allowed.thin_wall_joints = True
+    keyed = objectives.KEYED_CONNECTOR_PARTS / 4
+    value = objectives._connector_value(Allowed(), worst, missing, np.array([0, 0, 0, 1]))
+    assert value.tolist() == pytest.approx([2 * keyed, 12.0 - objectives.CONNECTOR_RATIO_LIMIT,
+                                            keyed, cost])
+    assert keyed < cost / 5
     Allowed.connectors_required = True
-    value = objectives._connector_value(Allowed(), worst, missing)
+    value = objectives._connector_value(Allowed(), worst, missing, none)
+    assert np.isfinite(value).all()               # keyed walls are joined, not refused
+    Allowed.thin_wall_joints = False
+    value = objectives._connector_value(Allowed(), worst, missing, none)
+    assert np.isinf(value[[0, 2]]).all() and value[3] == 0.0
+    value = objectives._connector_value(Allowed(), worst, none, missing)
     assert np.isinf(value[[0, 2]]).all() and value[3] == 0.0
 
 

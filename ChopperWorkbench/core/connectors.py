@@ -65,13 +65,14 @@ class ConnectorSettings:
         without room for it is not refused but costs half a part (objectives.py,
         MISSING_CONNECTOR_PARTS): among as many parts, cuts that leave every section a
         connector win, and a model too thin for any still chops, glued there (the command
-        line then exits 2 unless told that is fine)."""
+        line then exits 2 unless told that is fine). Where keys will join a wall too thin for
+        a peg (auto, key), such a wall costs a twentieth of a part (KEYED_CONNECTOR_PARTS)."""
         smallest = min(self.min_radius, self.radius)
         depth = smallest / self.radius * self.full_length + self.depth_clearance
         return {"connector_radius": self.hole_radius(smallest),
                 "connector_length": 2.0 * depth, "min_wall": self.min_wall,
                 "fragility_tau": 3.0 * smallest,
-                "connectors_required": False}
+                "connectors_required": False, "thin_wall_joints": self.keys}
 
     @property
     def full_length(self):

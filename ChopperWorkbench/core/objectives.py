@@ -21,6 +21,11 @@ CONNECTOR_RATIO_LIMIT = 10.0        # T_c of eq. 4
 # into many parts to put off glue seams it met later anyway (a housing at the peer's settings:
 # 21 parts at 100 per glued section, 8 at 100 once for any, 6 at 1 part each, 4 at ½).
 MISSING_CONNECTOR_PARTS = 0.5
+# What a component with room for no peg but sampled (material more than a field pitch deep
+# there: a wall, not a sliver) costs when thin-wall joints (keys) will join it: a tie-break
+# toward pegs. Charged as glue, every wall of a hollow box a cut crosses cost half a part, and
+# the beam shaved the box one wall piece per step to cross fewer walls.
+KEYED_CONNECTOR_PARTS = 0.05
 
 
 def missing_connector_cost(problem):
@@ -183,13 +188,13 @@ class Connector(Objective):
         clear = radius + problem.min_wall     # a site this near the new plane loses its wall
         offsets = b.cuts.offsets[b.rows]
         normal = b.cuts.normal
-        outside_worst, outside_missing = b.tree.state.connector_outside(b.target, b.tree)
-        worst, missing = np.full(b.m, outside_worst), np.full(b.m, outside_missing)
+        outside = b.tree.state.connector_outside(b.target, b.tree)
+        worst, unsited, missing = (np.full(b.m, v) for v in outside)
 
         def add(rows, ratio):
             ratio = np.broadcast_to(ratio, np.shape(rows))
             glued = np.isinf(ratio)
-            np.add.at(missing, rows[glued], 1)
+            np.add.at(unsited, rows[glued], 1)
             np.maximum.at(worst, rows[~glued], ratio[~glued])
 
         sections = b.cuts.sections
@@ -209,7 +214,7 @@ class Connector(Objective):
                             record.points[side], keep[side], record.cell_area, radius,
                             record.normal))
         if sections is None:
-            return _connector_value(problem, worst, missing)
+            return _connector_value(problem, worst, unsited, missing)
         # The new cut's own components: labels are unique across the batch's planes.
         position = _positions(sections.index, b.rows)
         mine = position >= 0
@@ -223,11 +228,12 @@ class Connector(Objective):
             add(rows[k:k + 1], component_ratio(points[start:end], feasible[start:end],
                                                sections.cell_area, radius, normal))
         missing += sections.missed[b.rows]          # a component too thin to sample
-        return _connector_value(problem, worst, missing)
+        return _connector_value(problem, worst, unsited, missing)
 
     def tree(self, problem, tree):
-        worst, missing = tree.state.connector_outside(None, tree)
-        return float(_connector_value(problem, np.array([worst]), np.array([missing]))[0])
+        worst, unsited, missing = tree.state.connector_outside(None, tree)
+        return float(_connector_value(problem, np.array([worst]), np.array([unsited]),
+                                      np.array([missing]))[0])
 
 
 def _split_ratio_bounds(record, normal, offsets, clear):
@@ -251,13 +257,19 @@ def _split_ratio_bounds(record, normal, offsets, clear):
     return sides
 
 
-def _connector_value(problem, worst, missing):
+def _connector_value(problem, worst, unsited, missing):
     """max(A/a − T_c, 0) from the worst finite ratio (m,), plus for the components without a
-    feasible site (missing (m,) counts): ∞ (the cut is rejected), or, when connectors may be
-    missing, missing_connector_cost each."""
-    cost = np.inf if problem.connectors_required else missing_connector_cost(problem)
+    feasible peg site — ``unsited`` (m,) counts those with samples, ``missing`` (m,) those too
+    thin for any — ∞ (the cut is rejected), or, when connectors may be missing,
+    missing_connector_cost each; where thin-wall joints will join them, the unsited cost only
+    KEYED_CONNECTOR_PARTS each (and are allowed even when connectors are required)."""
+    glue = np.inf if problem.connectors_required else missing_connector_cost(problem)
+    keyed = KEYED_CONNECTOR_PARTS / problem.theta0 if problem.thin_wall_joints else glue
     value = np.maximum(worst - CONNECTOR_RATIO_LIMIT, 0.0)
-    return np.where(missing > 0, value + cost * np.maximum(missing, 1), value)
+    with np.errstate(invalid="ignore"):     # ∞ × 0 where nothing is unsited
+        cost = np.where(unsited > 0, keyed * unsited, 0.0) + np.where(missing > 0, glue * missing,
+                                                                      0.0)
+    return value + cost
 
 
 def component_ratio(points, feasible, cell_area, radius, normal):

@@ -26,6 +26,7 @@ class SearchSettings:
     connector_length: float = None          # mm, across the cut; default 4 × radius
     min_wall: float = 1.2                   # mm of material around a connector
     connectors_required: bool = True        # False: a section without room for one is allowed
+    thin_wall_joints: bool = False          # True: keys join walls too thin for a peg
     fragility_normal: float = 0.95          # T_n
     fragility_tau: float = None             # mm; default 1.5 × connector diameter
     section_grid: int = 24                  # samples across a part's width on each plane
@@ -72,6 +73,7 @@ class Problem:
                                       else 4.0 * settings.connector_radius)
         self.min_wall = float(settings.min_wall)
         self.connectors_required = bool(settings.connectors_required)
+        self.thin_wall_joints = bool(settings.thin_wall_joints)
         self.grid_size = int(settings.section_grid)
         self.fragility_normal = float(settings.fragility_normal)
         self.fragility_tau = float(settings.fragility_tau if settings.fragility_tau is not None

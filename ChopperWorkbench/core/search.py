@@ -65,14 +65,14 @@ class TreeState:
 
     def connector_outside(self, target, tree):
         """Among the records not on part ``target`` (all records when target is None): (the worst
-        finite A/a, how many components have no site — with those too thin to sample: no later
-        cut gives them room)."""
+        finite A/a, how many components have no site, how many were too thin to sample: no
+        later cut gives them room)."""
         skip = set()
         if target is not None:
             skip = {id(r) for r in self.records_on(tree.parts[target])}
         ratios = np.array([r.ratio for r in self.records if id(r) not in skip] + [0.0])
         finite = np.isfinite(ratios)
-        return float(ratios[finite].max()), int((~finite).sum()) + self.missed_sections
+        return float(ratios[finite].max()), int((~finite).sum()), self.missed_sections
 
 
 def _in_cell(point, cell, tolerance=1e-6):
