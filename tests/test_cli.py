@@ -79,13 +79,24 @@ def test_a_wall_too_thin_for_a_peg_is_keyed(tmp_path, App):
     case = model_case("moon_wrench.stl")
     out = tmp_path / "k"
     code, _, stderr = chopper(case["path"], "--scale", case["scale"], "--printer", "200x200x200",
-                              "--out", out, "--quiet")
+                              "--out", out, "--quiet", "--step")
     assert code == 0, stderr
     report = read_back(out, App, (200.0, 200.0, 200.0))
     assert report["connectors"] and not report["sections_without_connector"]
     assert {c["type"] for c in report["connectors"]} == {"key"}
     assert all(c["width_mm"] == pytest.approx(0.5 * c["circumradius_mm"])
                for c in report["connectors"])
+    # verify measures each key's gap on the STEP pieces (--step: of the mesh pieces too): a
+    # report that claims another clearance than the pieces have is caught
+    import json
+    path = out / "report.json"
+    claimed = json.loads(path.read_text())
+    claimed["connectors"][0]["clearance_mm"] = 0.35
+    path.write_text(json.dumps(claimed))
+    _, problems = verify.check_folder(out)
+    (problem,) = problems
+    assert problem.startswith("Connector 1: ") and "0.200 mm from" in problem
+    assert "0.300 mm" in problem
 
 
 @pytest.mark.parametrize("suffix", [".step", ".stl"])

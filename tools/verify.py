@@ -3,9 +3,11 @@ are read (report.json for names, rotations and the input's volume), never the ru
 
 For each piece: it reads back as a valid closed solid from its STEP (CAD input) or as a
 watertight mesh from its STL, whose 3MF holds the same volume (mesh input); it fits the printer
-in its reported print_rotation; no two pieces (nor dowel pins) overlap; and the pieces' volumes
-add up to the input's, plus what each connector adds or takes (≤ 1e-4 relative). A folder made
-from a file of several solids is checked solid by solid.
+in its reported print_rotation; no two pieces (nor dowel pins) overlap; every peg, key and pin
+stands free in its socket, groove or hole, the gap measured on the STEP pieces the smaller of its
+clearances (± 0.01 mm); and the pieces' volumes add up to the input's, plus what each connector
+adds or takes (≤ 1e-4 relative). A folder made from a file of several solids is checked solid
+by solid.
 
     .venv/bin/python tools/verify.py OUT_DIR        # prints the problems, exit 1 if any"""
 
@@ -18,6 +20,7 @@ import sys
 import numpy as np
 
 VOLUME_RTOL = 1e-4
+GAP_MM = 0.01              # a joint's measured gap against its clearances
 OVERLAP_RTOL = 1e-6        # pairwise common volume allowed, × the input's volume
 FIT_MM = 1e-3
 
@@ -89,6 +92,10 @@ def check_solid(out, report):
             if np.linalg.norm(centre - np.array(c["position_mm"])) > 0.01:
                 problems.append(f"{pin.name} is centred at {_mm(centre)}, not at its "
                                 f"connector's position {_mm(c['position_mm'])}")
+    for c in report["connectors"]:
+        problem = _joint_gap(c, by_name)
+        if problem:
+            problems.append(problem)
     volume = report["input"]["volume_mm3"]
     for a, b in itertools.combinations(pieces, 2):
         common = _common_volume(a, b)
@@ -137,6 +144,41 @@ def _read(out, entry):
                              f"{mesh.volume:.7g}")
     return Piece(entry, np.asarray(mesh.vertices, float), meshcut.to_manifold(mesh),
                  float(mesh.volume))
+
+
+def _joint_gap(connector, by_name):
+    """A problem with one connector, or None: the gap between what goes in (the male piece's
+    peg or key, or the pin) and the piece it goes into, within a cylinder around the connector's
+    axis that holds its socket, groove or hole and no other connector's, must be the smaller of
+    its clearances: the sides and the bottom are that far apart, nothing nearer. STEP pieces
+    only (a mesh piece's faces are its triangles)."""
+    inner = by_name.get(connector.get("pin") or connector.get("male"))
+    outers = [by_name.get(name) for name in
+              ([p for p in connector["pieces"]] if connector.get("pin") else [connector["female"]])]
+    if inner is None or any(o is None for o in outers) or not all(
+            p.entry.get("step") for p in [inner, *outers]):
+        return None
+    import FreeCAD as App
+    import Part
+    r, reach = connector["circumradius_mm"], connector["length_mm"]
+    clearance, depth = connector["clearance_mm"], connector["depth_clearance_mm"]
+    axis = App.Vector(*connector["axis"]).normalize()
+    base = App.Vector(*connector["position_mm"])
+    # a pentagon's socket corner lies r + 1.24 clearance out, a key's groove corner less; the
+    # next connector's peg is at least a wall beyond
+    radius = 1.05 * r + 1.3 * clearance + 0.5
+    start = -(reach + depth + 1.0) if connector.get("pin") else 0.05
+    cylinder = Part.makeCylinder(radius, reach + depth + 1.0 - start, base + axis * start, axis)
+    tongue = inner.solid if connector.get("pin") else inner.solid.common(cylinder)
+    expected = min(clearance, depth)
+    for outer in outers:
+        if not tongue.Volume > 0:
+            return f"{connector['name']}: nothing of {inner.name} stands in its socket"
+        gap = tongue.distToShape(outer.solid.common(cylinder))[0]
+        if abs(gap - expected) > GAP_MM:
+            return (f"{connector['name']}: {inner.name} is {gap:.3f} mm from {outer.name}, "
+                    f"where its clearances make {expected:.3f} mm")
+    return None
 
 
 def _common_volume(a, b):
