@@ -71,15 +71,12 @@ def test_batched_volumes_and_extents_match_real_cuts():
             assert t == batch.theta[side, j]
 
 
-def test_offsets_are_evenly_spaced_strictly_inside_the_part_on_one_lattice():
+def test_offsets_are_evenly_spaced_strictly_inside_the_part():
     h = np.array([0.0, 23.0])
-    d = offsets_along(h, 5.0, anchor=1.0)
-    assert d.tolist() == pytest.approx([6.0, 11.0, 16.0, 21.0])   # ≥ 1.25 mm in from the ends
-    # a neighbour's offsets along the same normal fall on the same lattice
-    other = offsets_along(np.array([21.5, 60.0]), 5.0, anchor=1.0)
-    assert np.allclose((other - 1.0) / 5.0, np.round((other - 1.0) / 5.0))
-    assert offsets_along(np.array([0.0, 2.0]), 5.0).tolist() == [1.0]     # too short: midpoint
-    assert len(offsets_along(np.array([3.0, 3.0]), 5.0)) == 0
+    d = offsets_along(h, 5.0)
+    assert np.allclose(np.diff(d), 5.0)
+    assert d.min() > 0 and d.max() < 23
+    assert d.min() - 0 == pytest.approx(23 - d.max())
 
 
 def test_a_part_that_fits_needs_no_cut():

@@ -12,7 +12,6 @@ and, approximately (on a grid in the plane, against the distance field):
 - interior samples of each cross-section, its connected components and connector sites;
 - whether the cut leaves a thin fin (fragility)."""
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -76,18 +75,16 @@ class CandidateBatch:
             self.sections = _sections(part, self.normal, self.offsets, self.seams, settings)
 
 
-def offsets_along(heights, spacing, anchor=0.0):
-    """Offsets anchor + k × spacing at least a quarter spacing inside the range of heights; the
-    midpoint when none is. One lattice for every part (``anchor``: the model's centre along the
-    normal): two parts on either side of a cut, cut along one normal, are cut at one offset or a
-    spacing apart, never a sliver's width apart on the section between them."""
+def offsets_along(heights, spacing):
+    """Offsets at ``spacing`` strictly inside the range of heights, centred in it so that the cuts
+    nearest the ends are equally far in; the midpoint when the range is shorter than one spacing."""
     low, high = float(heights.min()), float(heights.max())
-    margin = 0.25 * spacing
-    first = math.ceil((low + margin - anchor) / spacing - 1e-9)
-    last = math.floor((high - margin - anchor) / spacing + 1e-9)
-    if last < first:
-        return np.array([0.5 * (low + high)]) if high > low else np.empty(0)
-    return anchor + spacing * np.arange(first, last + 1)
+    span = high - low
+    count = int(np.floor(span / spacing - 1e-9))
+    if count < 1:
+        return np.array([0.5 * (low + high)]) if span > 0 else np.empty(0)
+    start = low + 0.5 * (span - (count - 1) * spacing)
+    return start + spacing * np.arange(count)
 
 
 def _crossings(lo, hi, offsets):
@@ -402,7 +399,7 @@ def evaluate_normal(part, normal, settings, sections=True):
     vertices = mesh.vertices
     normal = np.asarray(normal, float)
     heights = vertices @ normal
-    offsets = offsets_along(heights, settings.plane_spacing, settings.lattice_origin @ normal)
+    offsets = offsets_along(heights, settings.plane_spacing)
     if len(offsets) == 0:
         return None
     below, seam, segments = _volumes_and_seams(part, normal, heights, offsets,

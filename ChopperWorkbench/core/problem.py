@@ -60,8 +60,6 @@ class Problem:
         self.printer = np.asarray(settings.printer, float)
         self.printer_volume = float(np.prod(self.printer))
         self.plane_spacing = float(settings.plane_spacing)
-        # where every part's candidate offsets are anchored (candidates.offsets_along)
-        self.lattice_origin = np.asarray(mesh.bounds, float).mean(axis=0)
         extents, _ = obb.extents_in_frame(mesh.vertices, obb.minimum_obb_frame(mesh.vertices))
         self.theta0 = int(obb.theta(extents, self.printer)[0])
         self.d0 = float(np.linalg.norm(extents))               # diagonal of the input's OBB
