@@ -84,7 +84,7 @@ def test_source_is_not_modified(doc, bracket):
 
 
 def test_editing_a_plane_recuts_the_pieces_on_its_sides(chopped, App):
-    from ChopperWorkbench.cad import document
+    from ChopperWorkbench.cad import document, export
     source, chop = chopped
     before = piece_summary(chop)
     plane = document.planes_of(chop)[0]
@@ -96,8 +96,13 @@ def test_editing_a_plane_recuts_the_pieces_on_its_sides(chopped, App):
     assert after != before
     changed = [a for a, b in zip(after, before) if a != b]
     assert len(changed) >= 2
-    total_before = sum(v for _, v in before)
-    assert sum(v for _, v in after) == pytest.approx(total_before, rel=1e-4)
+    # The plane's connectors moved with it: one the move took off its material says so on its
+    # pieces (a key beside a thin wall's end, in FreeCAD 1.0's plan), and placing the
+    # connectors again (the GUI's Place connectors) puts them on the new section.
+    document.place_connectors(chop)
+    source.Document.recompute()
+    assert not [i for p in document.pieces_of(chop) for i in p.ConnectorIssues]
+    assert export.volume_check(chop).ok
 
 
 def test_document_saves_reopens_and_recomputes_to_the_same_pieces(chopped, tmp_path, App):
