@@ -154,7 +154,7 @@ def _joint_gap(connector, by_name):
     only (a mesh piece's faces are its triangles)."""
     inner = by_name.get(connector.get("pin") or connector.get("male"))
     outers = [by_name.get(name) for name in
-              ([p for p in connector["pieces"]] if connector.get("pin") else [connector["female"]])]
+              (connector["pieces"] if connector.get("pin") else [connector["female"]])]
     if inner is None or any(o is None for o in outers) or not all(
             p.entry.get("step") for p in [inner, *outers]):
         return None

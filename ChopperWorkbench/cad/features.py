@@ -224,11 +224,7 @@ class Connector(Proxy):
         self.ensure_enumeration(obj, "Type", self.TYPES)
 
     def execute(self, obj):
-        size = self.size(obj)
-        make = {"dowel": lambda r, length, c: core_joints.pin(r, length, c),
-                "key": lambda r, length, c: core_joints.key(r, length, c, base=0.0),
-                "pentagon": lambda r, length, c: core_joints.peg(r, length, c, base=0.0)}
-        prism = make[size.kind](size.radius, size.length, size.chamfer)
+        prism = core_joints.body(self.size(obj))
         obj.Placement = self.placement(obj)
         obj.Shape = joints.placed(prism, obj.Placement)
 

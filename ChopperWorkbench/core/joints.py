@@ -158,6 +158,14 @@ class Size:
     wall: float
 
 
+def body(size):
+    """The solid a connector object shows: its peg or key from the cut plane, or its pin."""
+    if size.kind == "dowel":
+        return pin(size.radius, size.length, size.chamfer)
+    make = key if size.kind == "key" else peg
+    return make(size.radius, size.length, size.chamfer, base=0.0)
+
+
 def tools(size, role):
     """What a piece does with a connector: role "male", "female" (pentagon, key) or "below",
     "above" (dowel). Returns (fuse [Prism], cut [Prism], check Prism that must be inside the piece's
