@@ -153,23 +153,33 @@ def test_each_section_without_a_connector_costs_its_own_missing_cost():
     cost = objectives.MISSING_CONNECTOR_PARTS / 4
     expected = [2 * cost, 12.0 - objectives.CONNECTOR_RATIO_LIMIT, cost, 0.0]
     # sampled components without a peg site and those too thin to sample cost alike
-    assert objectives._connector_value(Allowed(), worst, missing, none).tolist() == expected
-    assert objectives._connector_value(Allowed(), worst, none, missing).tolist() == expected
+    assert objectives._connector_value(Allowed(), worst, missing, none, none).tolist() == expected
+    assert objectives._connector_value(Allowed(), worst, none, missing, none).tolist() == expected
     # where keys will join the sampled ones (walls), they cost a tie-break, the others glue
     Allowed.thin_wall_joints = True
     keyed = objectives.KEYED_CONNECTOR_PARTS / 4
-    value = objectives._connector_value(Allowed(), worst, missing, np.array([0, 0, 0, 1]))
+    value = objectives._connector_value(Allowed(), worst, missing, np.array([0, 0, 0, 1]), none)
     assert value.tolist() == pytest.approx([2 * keyed, 12.0 - objectives.CONNECTOR_RATIO_LIMIT,
                                             keyed, cost])
     assert keyed < cost / 5
     Allowed.connectors_required = True
-    value = objectives._connector_value(Allowed(), worst, missing, none)
+    value = objectives._connector_value(Allowed(), worst, missing, none, none)
     assert np.isfinite(value).all()               # keyed walls are joined, not refused
     Allowed.thin_wall_joints = False
-    value = objectives._connector_value(Allowed(), worst, missing, none)
+    value = objectives._connector_value(Allowed(), worst, missing, none, none)
     assert np.isinf(value[[0, 2]]).all() and value[3] == 0.0
-    value = objectives._connector_value(Allowed(), worst, none, missing)
+    value = objectives._connector_value(Allowed(), worst, none, missing, none)
     assert np.isinf(value[[0, 2]]).all() and value[3] == 0.0
+    # a sliver (a section piece too narrow for any joint) costs a part, more than glue; it is
+    # refused where connectors are required
+    slivers = np.array([0, 0, 1, 2])
+    assert np.isinf(objectives._connector_value(Allowed(), worst, none, none, slivers)[2:]).all()
+    Allowed.connectors_required = False
+    value = objectives._connector_value(Allowed(), worst, none, none, slivers)
+    sliver = objectives.SLIVER_PARTS / 4
+    assert value.tolist() == pytest.approx([0.0, 12.0 - objectives.CONNECTOR_RATIO_LIMIT,
+                                            sliver, 2 * sliver])
+    assert sliver > cost
 
 
 def test_avoided_faces_push_the_seam_elsewhere():
@@ -301,3 +311,87 @@ def test_split_ratio_bounds_never_exceed_the_exact_ratios():
                     exact = objectives.component_ratio(points[side], keep[side], 4.0, 3.0,
                                                        record.normal)
                 assert bound[row] <= exact * (1 + 1e-12), (trial, row, bound[row], exact)
+
+
+def test_a_cut_beside_another_cuts_line_on_an_earlier_section_costs_a_sliver():
+    """Two sides of a cut (y = 0) chopped at nearly the same x leave a strip of the y = 0 section
+    too narrow for any joint, between a piece of one side and a piece of the other (the corpus
+    housing: cuts 0.87 mm apart, a 3.6 mm² section glued). The two halves here differ in length
+    by 2 mm, so their candidate offsets along x lie 1.5 mm apart: the strip costs SLIVER_PARTS,
+    in the batch and in the tree, where a cut 3.5 mm or more away costs nothing of the kind."""
+    from ChopperWorkbench.core import search as search_module
+    from ChopperWorkbench.core.candidates import evaluate_normal
+    from ChopperWorkbench.core.part import Part
+    from ChopperWorkbench.core.problem import Problem
+    mesh = union(box((420, 30, 60), (0, -15, 0)), box((422, 30, 60), (1, 15, 0)))
+    settings = SearchSettings(printer=PRINTER, beam_width=2, plane_spacing=5,
+                              weights={**OFF, "part": 1.0, "connector": 1.0},
+                              connector_radius=2.2, connector_length=4.6, min_wall=1.2,
+                              connectors_required=False, thin_wall_joints=True)
+    problem = Problem(mesh, settings)
+    assert problem.sliver_width == pytest.approx(2.2)
+    root = Part.from_mesh(mesh, problem)
+    tree = search_module.Tree({0: root}, [0], [])
+    x, y = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+
+    def cut(tree, target, normal, offset):
+        batch = evaluate_normal(tree.parts[target], normal, problem)
+        j = int(np.argmin(np.abs(batch.offsets - offset)))
+        assert batch.offsets[j] == pytest.approx(offset)
+        return search_module._cut(tree, target, batch, j, problem), batch
+
+    halves, _ = cut(tree, 0, y, 0.0)
+    front, back = sorted(halves.leaves, key=lambda i: halves.parts[i].mesh.centroid[1])
+    sides, _ = cut(halves, front, x, 10.0)
+    assert sides.state.slivers == 0
+    batch = evaluate_normal(sides.parts[back], x, problem)
+    _, values = objectives.score_batch(problem, sides, back, batch,
+                                       search_module._candidates(sides, back, batch))
+    sliver = objectives.SLIVER_PARTS / problem.theta0
+    cost = dict(zip(np.round(batch.offsets, 6), values["connector"]))
+    assert cost[8.5] - cost[3.5] == pytest.approx(sliver, abs=0.2 * sliver)
+    for offset, slivers in ((8.5, 1), (3.5, 0), (13.5, 0)):
+        grown, _ = cut(sides, back, x, offset)
+        assert grown.state.slivers == slivers
+        assert grown.scores["connector"] == pytest.approx(cost[offset])
+
+
+def test_a_section_is_exact_where_a_plane_meets_faces_vertices_and_holes():
+    """candidates.section_region against areas worked out by hand: a plate with a square hole
+    on a stepped base, planes through the hole, on the step's face (material on one side only
+    there: not a section), through the top's edge and corner, and against dV/dd of the
+    volumes the candidates measure, on planes of every direction."""
+    from ChopperWorkbench.core.candidates import _volumes_and_seams, section_region
+    from ChopperWorkbench.core.part import Part
+    from ChopperWorkbench.core.problem import Problem
+    base = box((100, 60, 20), (0, 0, 10))
+    top = box((50, 60, 20), (-25, 0, 30))
+    hole = box((20, 20, 80), (20, 0, 0))
+    mesh = closed(trimesh.boolean.difference([trimesh.boolean.union([base, top],
+                                                                    engine="manifold"), hole],
+                                             engine="manifold"))
+    problem = Problem(mesh, SearchSettings(printer=PRINTER, weights={**OFF, "part": 1.0}))
+    part = Part.from_mesh(mesh, problem)
+    z, x = np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])
+    assert section_region(part, z, 10.0).area == pytest.approx(6000 - 400)
+    assert section_region(part, z, 20.0).area == pytest.approx(50 * 60)   # the step's face
+    assert section_region(part, z, 40.0).is_empty                         # the top face
+    assert section_region(part, x, 20.0).area == pytest.approx(40 * 20)   # through the hole
+    assert section_region(part, x, 0.0).area == pytest.approx(60 * 20)   # the top's end face
+    assert section_region(part, x, 50.0).is_empty                         # the end face
+    edge, corner = np.array([-1.0, 0, 1]) / np.sqrt(2), np.array([-1.0, -1, 1]) / np.sqrt(3)
+    assert section_region(part, edge, 90 / np.sqrt(2)).area < 1e-6      # touches an edge
+    assert section_region(part, corner, 120 / np.sqrt(3)).area < 1e-6   # touches a corner
+    assert section_region(part, edge, 80 / np.sqrt(2)).area == pytest.approx(
+        60 * 10 * np.sqrt(2))                                           # a corner cut off
+    rng = np.random.default_rng(5)
+    arrays = part.arrays()
+    for normal in rng.normal(size=(12, 3)):
+        normal /= np.linalg.norm(normal)
+        heights = arrays.vertices @ normal
+        for d in rng.uniform(heights.min() + 1, heights.max() - 1, 4):
+            e = 1e-4
+            volume, _, _ = _volumes_and_seams(part, normal, heights, np.array([d - e, d + e]),
+                                              np.zeros(len(arrays.faces)))
+            assert section_region(part, normal, d).area == pytest.approx(
+                (volume[1] - volume[0]) / (2 * e), rel=1e-4, abs=1e-3)

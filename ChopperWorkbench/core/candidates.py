@@ -14,10 +14,15 @@ and, approximately (on a grid in the plane, against the distance field):
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
+import shapely
 from scipy import ndimage
+from shapely.geometry import Polygon
 
 from . import obb
+from .part import MeshArrays
 
 
 @dataclass
@@ -131,8 +136,8 @@ def _det(a, b, c):
 class Seams:
     """The segments where the planes meet the surface: one per straddling triangle and plane."""
     index: np.ndarray       # (k,) offset index
-    start: np.ndarray       # (k, 3) mm, on the edge leaving the triangle's odd corner
-    end: np.ndarray         # (k, 3) mm, on the edge returning to it
+    start: np.ndarray       # (k, 3) mm; each segment runs counter-clockwise seen from +n
+    end: np.ndarray         # (k, 3) mm   (the section's material on its left)
     start_edge: np.ndarray  # (k,) unique-edge index of the edge ``start`` lies on
     end_edge: np.ndarray    # (k,)
 
@@ -192,8 +197,13 @@ def _volumes_and_seams(part, normal, heights, offsets, face_penalty):
         length = np.linalg.norm(p_ab - p_ac, axis=1)
         seam = np.bincount(j, length * face_penalty[face], minlength=len(offsets))
         edges = mesh.faces_unique_edges[face]     # edge i of a face joins its corners i, i+1
-        segments = Seams(j, p_ab + o, p_ac + o, np.take_along_axis(edges, odd[:, None], 1)[:, 0],
-                         np.take_along_axis(edges, ((odd + 2) % 3)[:, None], 1)[:, 0])
+        ab = np.take_along_axis(edges, odd[:, None], 1)[:, 0]
+        ac = np.take_along_axis(edges, ((odd + 2) % 3)[:, None], 1)[:, 0]
+        # Oriented counter-clockwise seen from +n (material on the left): from the crossing on
+        # AB to the one on AC where the odd corner A lies above the plane, back where below.
+        flip = lone_under[:, None]
+        segments = Seams(j, np.where(flip, p_ac, p_ab) + o, np.where(flip, p_ab, p_ac) + o,
+                         np.where(lone_under, ac, ab), np.where(lone_under, ab, ac))
     return six_volume / 6.0, seam, segments
 
 
@@ -258,6 +268,111 @@ def plane_axes(normal):
     u = np.cross(n, helper)
     u /= np.linalg.norm(u)
     return np.stack([u, np.cross(n, u)])
+
+
+def section_shape(seams, row, normal):
+    """The exact cross-section of plane ``row`` of a batch as a shapely geometry in the plane's
+    (u, v) = plane_axes(normal) coordinates: the seam segments chained into rings (each crossed
+    edge ends one segment and starts the next), counter-clockwise rings bounding material and
+    clockwise ones holes. Rings are added and taken away from the largest down, so where a
+    self-intersecting mesh gives overlapping rings the section is their union."""
+    keep = np.flatnonzero(seams.index == row)
+    if not len(keep):
+        return Polygon()
+    start_edge, end_edge = seams.start_edge[keep], seams.end_edge[keep]
+    order = np.argsort(start_edge, kind="stable")
+    position = np.minimum(np.searchsorted(start_edge[order], end_edge), len(keep) - 1)
+    following = order[position]
+    following[start_edge[following] != end_edge] = -1      # an open chain: a mesh defect
+    flat = seams.start[keep] @ plane_axes(normal).T
+    following = following.tolist()
+    seen = np.zeros(len(keep), bool)
+    rings = []
+    for first in range(len(keep)):
+        ring, k = [], first
+        while k >= 0 and not seen[k]:
+            seen[k] = True
+            ring.append(k)
+            k = following[k]
+        if len(ring) >= 3:
+            x, y = flat[ring].T
+            signed = 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+            rings.append((abs(signed), signed > 0, shapely.make_valid(Polygon(flat[ring]))))
+    shape = Polygon()
+    for _, material, ring in sorted(rings, key=lambda r: -r[0]):
+        shape = shape.union(ring) if material else shape.difference(ring)
+    return shape
+
+
+class Surface:
+    """A closed mesh's arrays as a search part has them, for sections of a mesh that is not
+    one: the input's, when connectors are placed (section_region, on either, is one
+    definition of a cross-section)."""
+
+    def __init__(self, mesh):
+        self._arrays = MeshArrays(np.asarray(mesh.vertices, float).copy(),
+                                  np.asarray(mesh.faces).copy(),
+                                  np.asarray(mesh.edges_unique).copy(),
+                                  np.asarray(mesh.faces_unique_edges).copy(), None)
+
+    def arrays(self):
+        return self._arrays
+
+
+# Sections are taken this far (× the part's diagonal) below and above a plane: far above
+# rounding, far below any real feature.
+SECTION_GAP = 1e-9
+
+
+def section_region(part, normal, offset):
+    """The cross-section of ``part`` by the plane n·x = offset, in plane_axes(normal)
+    coordinates: where material lies on both sides of the plane. A face lying on the plane has
+    material on one side only and joins nothing: the section is the common part of the
+    sections just below and just above the plane."""
+    mesh = part.arrays()
+    normal = np.asarray(normal, float)
+    gap = SECTION_GAP * max(float(np.linalg.norm(np.ptp(mesh.vertices, axis=0))), 1.0)
+    _, _, seams = _volumes_and_seams(part, normal, mesh.vertices @ normal,
+                                     np.array([offset - gap, offset + gap]),
+                                     np.zeros(len(mesh.faces)))
+    return section_shape(seams, 0, normal).intersection(section_shape(seams, 1, normal))
+
+
+def polygons_of(region):
+    """The polygons of a shapely geometry (a Polygon, a MultiPolygon or a collection)."""
+    if region.is_empty:
+        return []
+    if region.geom_type == "Polygon":
+        return [region]
+    return [g for g in getattr(region, "geoms", []) if g.geom_type == "Polygon"]
+
+
+def clip_region(region, steps, normal, offset, extent):
+    """The region of plane (normal, offset), in its (u, v), on the kept side of each step
+    (normal, offset, side) of another plane: side·(n·x − d) ≥ 0. ``extent`` (mm) bounds the
+    region's distance from the plane's origin point."""
+    axes = plane_axes(normal)
+    origin = offset * np.asarray(normal, float)
+    for n_s, d_s, side in steps:
+        n_s = np.asarray(n_s, float)
+        a, b = side * (n_s @ axes[0]), side * (n_s @ axes[1])
+        c = side * (n_s @ origin - d_s)              # kept: a u + b v + c >= 0
+        norm = math.hypot(a, b)
+        if norm < 1e-9:                              # a parallel plane: all or nothing
+            if c < 0:
+                return Polygon()
+            continue
+        a, b, c = a / norm, b / norm, c / norm
+        foot = np.array([-a * c, -b * c])            # the line's point nearest the origin
+        along = np.array([-b, a])
+        inward = np.array([a, b])
+        corners = [foot - extent * along, foot + extent * along,
+                   foot + extent * along + 2 * extent * inward,
+                   foot - extent * along + 2 * extent * inward]
+        region = region.intersection(Polygon(corners))
+        if region.is_empty:
+            return region
+    return region
 
 
 def part_depth(part, field, points):

@@ -25,8 +25,8 @@ import shapely.ops
 from scipy.spatial import cKDTree
 from shapely.geometry import Polygon
 
-from . import anneal, joints
-from .candidates import plane_axes
+from . import anneal, candidates, joints
+from .candidates import clip_region, plane_axes, polygons_of
 from .plan import ABOVE, BELOW
 
 KINDS = ("auto", "pentagon", "key", "dowel", "none")
@@ -71,8 +71,21 @@ class ConnectorSettings:
         depth = smallest / self.radius * self.full_length + self.depth_clearance
         return {"connector_radius": self.hole_radius(smallest),
                 "connector_length": 2.0 * depth, "min_wall": self.min_wall,
-                "fragility_tau": 3.0 * smallest,
+                "fragility_tau": 3.0 * smallest, "sliver_width": self.thinnest_wall,
                 "connectors_required": False, "thin_wall_joints": self.keys}
+
+    @property
+    def thinnest_wall(self):
+        """The narrowest section (mm) a joint of this setting joins: the thinnest key's groove
+        with its walls (1.5 × min_wall + 2 × clearance: 2.2 mm at the defaults), or without
+        keys, the smallest socket with its walls. Narrower pieces of a section are slivers."""
+        if self.keys:
+            r = self.scales("key")[-1] * self.radius
+            return 2 * (joints.KEY_HALF_WIDTH * r + self.clearance
+                        + joints.key_wall(r, self.min_wall))
+        smallest = min(self.min_radius, self.radius)
+        return 2 * (self.hole_radius(smallest, "pentagon" if self.kind == "auto" else None)
+                    + self.min_wall)
 
     @property
     def full_length(self):
@@ -315,22 +328,23 @@ def _clear_sites(positions, axes, component, connectors, settings):
 def cross_sections(mesh, plan):
     """The components of every cut's cross-section, split by the later cuts: [Component]."""
     components = []
+    surface = candidates.Surface(mesh)
     for k, cut in enumerate(plan.cuts):
         normal = np.asarray(cut.normal, float)
         axes = plane_axes(normal)
-        section = _section_polygons(mesh, normal, cut.offset, axes)
+        section = candidates.section_region(surface, normal, cut.offset)
         if section.is_empty:
             continue
         extent = 4.0 * float(np.linalg.norm(np.ptp(mesh.bounds, axis=0))) + 1.0
-        section = _clip(section, plan_cell(plan, cut.part), normal, cut.offset, axes, extent)
+        section = clip_region(section, plan_cell(plan, cut.part), normal, cut.offset, extent)
         below, above = _leaves_under(plan, k, BELOW), _leaves_under(plan, k, ABOVE)
         for low, low_steps in below:
-            low_region = _clip(section, low_steps, normal, cut.offset, axes, extent)
+            low_region = clip_region(section, low_steps, normal, cut.offset, extent)
             if low_region.is_empty:
                 continue
             for high, high_steps in above:
-                region = _clip(low_region, high_steps, normal, cut.offset, axes, extent)
-                for polygon in _polygons(region):
+                region = clip_region(low_region, high_steps, normal, cut.offset, extent)
+                for polygon in polygons_of(region):
                     if polygon.area <= 1e-9 * max(section.area, 1e-12):
                         continue
                     point = polygon.representative_point()
@@ -354,69 +368,6 @@ def _leaves_under(plan, k, side):
             later = path[path.index((k, side)) + 1:]
             found.append((leaf, [(plan.cuts[j].normal, plan.cuts[j].offset, s) for j, s in later]))
     return found
-
-
-def _section_polygons(mesh, normal, offset, axes):
-    """The cross-section n·x = offset of the mesh as shapely (Multi)Polygon in (u, v): where
-    material lies on both sides of the plane. A plane lying on faces of the model (a chair cut
-    at the seat's underside) meets material on one side there, which joins nothing: the section
-    is the common part of the sections just below and just above the plane (SECTION_GAP × the
-    model's size apart; on a plane crossing the walls the two differ by that much at most)."""
-    gap = SECTION_GAP * max(float(np.linalg.norm(np.ptp(mesh.bounds, axis=0))), 1.0)
-    below = _plane_section(mesh, normal, offset - gap, axes)
-    above = _plane_section(mesh, normal, offset + gap, axes)
-    if below.is_empty or above.is_empty:
-        return Polygon()
-    return below.intersection(above)
-
-
-SECTION_GAP = 1e-9   # × the model's diagonal: far above rounding, far below any real feature
-
-
-def _plane_section(mesh, normal, offset, axes):
-    """The mesh's section by the plane n·x = offset as shapely (Multi)Polygon in (u, v)."""
-    path = mesh.section(plane_origin=offset * normal, plane_normal=normal)
-    if path is None:
-        return Polygon()
-    to_plane = np.eye(4)
-    to_plane[:3, :3] = np.vstack([axes, normal])
-    to_plane[2, 3] = -offset
-    planar, _ = path.to_2D(to_2D=to_plane, check=False)
-    polygons = list(planar.polygons_full)
-    return shapely.union_all(polygons) if polygons else Polygon()
-
-
-def _clip(region, steps, normal, offset, axes, extent):
-    """The region of plane (normal, offset) on the kept side of each step's plane."""
-    origin = offset * normal
-    for n_s, d_s, side in steps:
-        n_s = np.asarray(n_s, float)
-        a, b = side * (n_s @ axes[0]), side * (n_s @ axes[1])
-        c = side * (n_s @ origin - d_s)              # kept: a u + b v + c >= 0
-        norm = math.hypot(a, b)
-        if norm < 1e-9:                              # a parallel plane: all or nothing
-            if c < 0:
-                return Polygon()
-            continue
-        a, b, c = a / norm, b / norm, c / norm
-        foot = np.array([-a * c, -b * c])            # the line's point nearest the origin
-        along = np.array([-b, a])
-        inward = np.array([a, b])
-        corners = [foot - extent * along, foot + extent * along,
-                   foot + extent * along + 2 * extent * inward,
-                   foot - extent * along + 2 * extent * inward]
-        region = region.intersection(Polygon(corners))
-        if region.is_empty:
-            return region
-    return region
-
-
-def _polygons(region):
-    if region.is_empty:
-        return []
-    if region.geom_type == "Polygon":
-        return [region]
-    return [g for g in getattr(region, "geoms", []) if g.geom_type == "Polygon"]
 
 
 def _sites(plan, component, settings, field, levels, margin=0.0, boxes=None, printer=None,
@@ -588,17 +539,17 @@ class _Levels:
 
     def __init__(self, mesh, plan):
         self.mesh, self.plan, self.cache = mesh, plan, {}
+        self.surface = candidates.Surface(mesh)
 
     def region(self, k, leaf, t):
         key = (k, leaf, round(t, 6))
         if key not in self.cache:
             cut = self.plan.cuts[k]
             normal = np.asarray(cut.normal, float)
-            axes = plane_axes(normal)
-            section = _plane_section(self.mesh, normal, cut.offset + t, axes)
+            section = candidates.section_region(self.surface, normal, cut.offset + t)
             extent = 4.0 * float(np.linalg.norm(np.ptp(self.mesh.bounds, axis=0))) + 1.0
-            region = _clip(section, _leaf_cell(self.plan, leaf, k), normal, cut.offset + t,
-                           axes, extent) if not section.is_empty else section
+            region = clip_region(section, _leaf_cell(self.plan, leaf, k), normal,
+                                 cut.offset + t, extent) if not section.is_empty else section
             self.cache[key] = region
         return self.cache[key]
 
@@ -623,9 +574,8 @@ def _no_room(component, settings, margin):
     widest = _inscribed_radius(component.polygon)
     smallest = min(settings.min_radius, settings.radius)
     if settings.keys:
-        r = settings.scales("key")[-1] * settings.radius
-        height, wall = settings.key_size(r)
-        thinnest = 2 * (joints.KEY_HALF_WIDTH * r + settings.clearance + wall + margin)
+        height, wall = settings.key_size(settings.scales("key")[-1] * settings.radius)
+        thinnest = settings.thinnest_wall + 2 * margin
         if 2 * widest < thinnest:
             return (f"too thin for a connector: the thinnest key needs a {thinnest:.1f} mm wall "
                     f"and the section is {2 * widest:.1f} mm at its widest")
@@ -742,7 +692,7 @@ def _inset_samples(polygon, inset, spacing):
     region, plus points along its edges and one inside each of its parts, so that a region
     narrower than the grid still gets sites."""
     region = polygon.buffer(-inset * (1 + 1e-9) - 1e-9)
-    parts = _polygons(region)
+    parts = polygons_of(region)
     if not parts:
         return np.empty(0), np.empty(0)
     lo_u, lo_v, hi_u, hi_v = region.bounds

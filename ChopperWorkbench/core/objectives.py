@@ -9,6 +9,7 @@ Each objective scores a tree two ways, from one formula:
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 from scipy.spatial import ConvexHull, QhullError
 
 # Paper §4 weights; α_structure is off unless the user gives an upright direction.
@@ -26,6 +27,11 @@ MISSING_CONNECTOR_PARTS = 0.5
 # toward pegs. Charged as glue, every wall of a hollow box a cut crosses cost half a part, and
 # the beam shaved the box one wall piece per step to cross fewer walls.
 KEYED_CONNECTOR_PARTS = 0.05
+# What a sliver costs: a piece of a section too narrow for any joint (narrower than
+# Problem.sliver_width), where a cut passes just beside another cut's line on an earlier
+# section (two sides of a cut chopped at nearly the same place). A fragility violation, but
+# finite, so that a tree with no other cut still grows: one more part's worth, more than glue.
+SLIVER_PARTS = 1.0
 
 
 def missing_connector_cost(problem):
@@ -189,7 +195,7 @@ class Connector(Objective):
         offsets = b.cuts.offsets[b.rows]
         normal = b.cuts.normal
         outside = b.tree.state.connector_outside(b.target, b.tree)
-        worst, unsited, missing = (np.full(b.m, v) for v in outside)
+        worst, unsited, missing = (np.full(b.m, v) for v in outside[:3])
 
         def add(rows, ratio):
             ratio = np.broadcast_to(ratio, np.shape(rows))
@@ -200,21 +206,19 @@ class Connector(Objective):
         sections = b.cuts.sections
         every_row = np.arange(b.m)
         # Earlier components on the part's boundary: thinned and split by the new plane.
+        slivers = np.full(b.m, outside[3])
         for record in b.tree.state.records_on(b.tree.parts[b.target]):
             if sections is None:
                 for side_ratio in _split_ratio_bounds(record, normal, offsets, clear):
                     add(every_row, side_ratio)
                 continue
-            h = record.points @ normal
             for row, d in enumerate(offsets):
-                for side in (h < d, h >= d):
-                    if side.any():
-                        keep = record.feasible & side & (np.abs(h - d) >= clear)
-                        add(np.array([row]), component_ratio(
-                            record.points[side], keep[side], record.cell_area, radius,
-                            record.normal))
-        if sections is None:
-            return _connector_value(problem, worst, unsited, missing)
+                pieces, thin = record.split(normal, d, clear, problem.sliver_width)
+                for piece in pieces:
+                    add(np.array([row]), piece.ratio)
+                slivers[row] += thin
+        if sections is None:        # (no sliver counted: a lower bound)
+            return _connector_value(problem, worst, unsited, missing, slivers)
         # The new cut's own components: labels are unique across the batch's planes.
         position = _positions(sections.index, b.rows)
         mine = position >= 0
@@ -228,12 +232,11 @@ class Connector(Objective):
             add(rows[k:k + 1], component_ratio(points[start:end], feasible[start:end],
                                                sections.cell_area, radius, normal))
         missing += sections.missed[b.rows]          # a component too thin to sample
-        return _connector_value(problem, worst, unsited, missing)
+        return _connector_value(problem, worst, unsited, missing, slivers)
 
     def tree(self, problem, tree):
-        worst, unsited, missing = tree.state.connector_outside(None, tree)
-        return float(_connector_value(problem, np.array([worst]), np.array([unsited]),
-                                      np.array([missing]))[0])
+        counts = tree.state.connector_outside(None, tree)
+        return float(_connector_value(problem, *(np.array([c]) for c in counts))[0])
 
 
 def _split_ratio_bounds(record, normal, offsets, clear):
@@ -257,19 +260,27 @@ def _split_ratio_bounds(record, normal, offsets, clear):
     return sides
 
 
-def _connector_value(problem, worst, unsited, missing):
+def _connector_value(problem, worst, unsited, missing, slivers):
     """max(A/a − T_c, 0) from the worst finite ratio (m,), plus for the components without a
     feasible peg site — ``unsited`` (m,) counts those with samples, ``missing`` (m,) those too
     thin for any — ∞ (the cut is rejected), or, when connectors may be missing,
     missing_connector_cost each; where thin-wall joints will join them, the unsited cost only
-    KEYED_CONNECTOR_PARTS each (and are allowed even when connectors are required)."""
+    KEYED_CONNECTOR_PARTS each (and are allowed even when connectors are required). Each of
+    ``slivers`` (m,) costs SLIVER_PARTS (∞ when connectors are required)."""
     glue = np.inf if problem.connectors_required else missing_connector_cost(problem)
     keyed = KEYED_CONNECTOR_PARTS / problem.theta0 if problem.thin_wall_joints else glue
+    sliver = np.inf if problem.connectors_required else SLIVER_PARTS / problem.theta0
     value = np.maximum(worst - CONNECTOR_RATIO_LIMIT, 0.0)
     with np.errstate(invalid="ignore"):     # ∞ × 0 where nothing is unsited
-        cost = np.where(unsited > 0, keyed * unsited, 0.0) + np.where(missing > 0, glue * missing,
-                                                                      0.0)
-    return value + cost
+        for count, cost in ((unsited, keyed), (missing, glue), (slivers, sliver)):
+            value = value + np.where(count > 0, cost * count, 0.0)
+    return value
+
+
+def is_sliver(polygon, width):
+    """Whether a piece of a section (shapely, mm) is narrower than ``width`` everywhere: no
+    disc of that diameter fits in it."""
+    return shapely.buffer(polygon, -0.5 * width, quad_segs=4).is_empty
 
 
 def component_ratio(points, feasible, cell_area, radius, normal):

@@ -27,6 +27,8 @@ class SearchSettings:
     min_wall: float = 1.2                   # mm of material around a connector
     connectors_required: bool = True        # False: a section without room for one is allowed
     thin_wall_joints: bool = False          # True: keys join walls too thin for a peg
+    sliver_width: float = None              # mm: a section piece narrower joins nothing;
+                                            # default: the thinnest the default joints join
     fragility_normal: float = 0.95          # T_n
     fragility_tau: float = None             # mm; default 1.5 × connector diameter
     section_grid: int = 24                  # samples across a part's width on each plane
@@ -74,6 +76,11 @@ class Problem:
         self.min_wall = float(settings.min_wall)
         self.connectors_required = bool(settings.connectors_required)
         self.thin_wall_joints = bool(settings.thin_wall_joints)
+        if settings.sliver_width is None:
+            from .connectors import ConnectorSettings
+            self.sliver_width = ConnectorSettings(min_wall=settings.min_wall).thinnest_wall
+        else:
+            self.sliver_width = float(settings.sliver_width)
         self.grid_size = int(settings.section_grid)
         self.fragility_normal = float(settings.fragility_normal)
         self.fragility_tau = float(settings.fragility_tau if settings.fragility_tau is not None

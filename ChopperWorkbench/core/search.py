@@ -9,9 +9,10 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+import shapely
 
 from . import objectives
-from .candidates import evaluate_normal
+from .candidates import clip_region, evaluate_normal, plane_axes, polygons_of, section_region
 from .normals import candidate_normals
 from .part import Part, cut_mesh
 from .plan import BELOW, ABOVE, Cut, Plan
@@ -35,9 +36,15 @@ class Record:
     cell_area: float        # mm² per sample
     ratio: float            # A_G / a_G
     radius: float           # connector radius the ratio was measured with
+    offset: float = 0.0     # the plane n·x = offset it lies on
+    shape: object = None    # its exact region (shapely, plane_axes(normal) coordinates) or None
 
     def centre(self):
-        return self.points.mean(axis=0)
+        if len(self.points) or self.shape is None:
+            return self.points.mean(axis=0)
+        point = self.shape.representative_point()
+        u, v = plane_axes(self.normal)
+        return self.offset * self.normal + point.x * u + point.y * v
 
     def grown_area(self):
         """a_G of the whole component: its feasible sites' hull grown by the connector radius
@@ -47,6 +54,36 @@ class Record:
                                                            self.radius, self.normal)
                                 if self.feasible.any() else 0.0)
         return self._grown_area
+
+    def split(self, normal, offset, clear, sliver_width):
+        """The component cut by a later plane n·x = offset: ([Record] of what lies below and
+        above it, the number of slivers: pieces narrower than ``sliver_width``, which no joint
+        can join and which are left out). Sites nearer the plane than ``clear`` lose their
+        wall. Without the exact shape, the samples alone tell the two sides."""
+        h = self.points @ normal
+        feasible = self.feasible & (np.abs(h - offset) >= clear)
+        pieces, slivers = [], 0
+        for side, mask in ((BELOW, h < offset), (ABOVE, h >= offset)):
+            shape = None
+            if self.shape is not None:
+                extent = 2.0 * float(np.max(np.abs(self.shape.bounds))) + abs(offset) + 1.0
+                kept = []
+                for polygon in polygons_of(clip_region(self.shape, [(normal, offset, side)],
+                                                       self.normal, self.offset, extent)):
+                    if polygon.area <= 1e-9 * self.shape.area:
+                        continue
+                    if objectives.is_sliver(polygon, sliver_width):
+                        slivers += 1
+                    else:
+                        kept.append(polygon)
+                if not kept:
+                    continue
+                shape = shapely.union_all(kept)
+            elif not mask.any():
+                continue
+            pieces.append(_record(self.normal, self.points[mask], feasible[mask], self.cell_area,
+                                  self.radius, self.offset, shape))
+        return pieces, slivers
 
 
 @dataclass
@@ -58,6 +95,7 @@ class TreeState:
     symmetry_points: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
     records: tuple = ()                                     # (Record, ...)
     missed_sections: int = 0        # cross-section components too thin for any site sample
+    slivers: int = 0                # pieces of sections too narrow for any joint
 
     def records_on(self, part):
         """The records lying on the boundary of ``part`` (inside its cell, on one of its planes)."""
@@ -65,14 +103,15 @@ class TreeState:
 
     def connector_outside(self, target, tree):
         """Among the records not on part ``target`` (all records when target is None): (the worst
-        finite A/a, how many components have no site, how many were too thin to sample: no
-        later cut gives them room)."""
+        finite A/a, how many components have no site, how many were too thin to sample, how
+        many slivers were left: no later cut gives those room)."""
         skip = set()
         if target is not None:
             skip = {id(r) for r in self.records_on(tree.parts[target])}
         ratios = np.array([r.ratio for r in self.records if id(r) not in skip] + [0.0])
         finite = np.isfinite(ratios)
-        return float(ratios[finite].max()), int((~finite).sum()), self.missed_sections
+        return (float(ratios[finite].max()), int((~finite).sum()), self.missed_sections,
+                self.slivers)
 
 
 def _in_cell(point, cell, tolerance=1e-6):
@@ -325,39 +364,45 @@ def _next_state(tree, target, batch, j, problem):
         b = objectives.Batch(tree, target, batch, _candidates(tree, target, batch), rows)
         new.structure_sum = float(objectives.Structure().batch(problem, b)[0])
     if "connector" in names:
-        new.records = _next_records(tree, target, batch, j, problem)
+        new.records, slivers = _next_records(tree, target, batch, j, problem)
         new.missed_sections = state.missed_sections + int(batch.sections.missed[j])
+        new.slivers = state.slivers + slivers
     return new
 
 
 def _next_records(tree, target, batch, j, problem):
-    """Connector records after the cut: those on the cut part lose the sites the plane passes
-    near and split in two by it; the new cross-section adds one record per component."""
-    normal, offset, radius = batch.normal, batch.offsets[j], problem.connector_radius
-    on_part = {id(r) for r in tree.state.records_on(tree.parts[target])}
+    """Connector records after the cut, and how many slivers it left: the records on the cut
+    part lose the sites the plane passes near and split in two by it (Record.split); the new
+    cross-section adds one record per component, with its exact region."""
+    normal, offset = batch.normal, float(batch.offsets[j])
+    part = tree.parts[target]
+    on_part = {id(r) for r in tree.state.records_on(part)}
     records = [r for r in tree.state.records if id(r) not in on_part]
+    clear = problem.connector_radius + problem.min_wall    # nearer, the socket loses its wall
+    slivers = 0
     for record in tree.state.records:
-        if id(record) not in on_part:
-            continue
-        h = record.points @ normal
-        for side in (h < offset, h >= offset):
-            if side.any():
-                clear = radius + problem.min_wall   # nearer, the socket loses its wall
-                feasible = (record.feasible & (np.abs(h - offset) >= clear))[side]
-                records.append(_record(record.normal, record.points[side], feasible,
-                                       record.cell_area, radius))
+        if id(record) in on_part:
+            pieces, thin = record.split(normal, offset, clear, problem.sliver_width)
+            records += pieces
+            slivers += thin
     sections = batch.sections
     mine = sections.index == j
+    region = polygons_of(section_region(part, normal, offset))
+    axes = plane_axes(normal)
     for label in np.unique(sections.component[mine]):
         g = mine & (sections.component == label)
+        flat = sections.points[g] @ axes.T
+        holding = [p for p in region if shapely.contains_xy(p, flat[:, 0], flat[:, 1]).any()]
         records.append(_record(normal, sections.points[g], sections.feasible[g],
-                               sections.cell_area, radius))
-    return tuple(records)
+                               sections.cell_area, problem.connector_radius, offset,
+                               shapely.union_all(holding) if holding else None))
+    return tuple(records), slivers
 
 
-def _record(normal, points, feasible, cell_area, radius):
+def _record(normal, points, feasible, cell_area, radius, offset=0.0, shape=None):
     ratio = objectives.component_ratio(points, feasible, cell_area, radius, normal)
-    return Record(np.asarray(normal, float), points, feasible, cell_area, ratio, radius)
+    return Record(np.asarray(normal, float), points, feasible, cell_area, ratio, radius, offset,
+                  shape)
 
 
 class _Evaluator:
