@@ -395,3 +395,42 @@ def test_a_section_is_exact_where_a_plane_meets_faces_vertices_and_holes():
                                               np.zeros(len(arrays.faces)))
             assert section_region(part, normal, d).area == pytest.approx(
                 (volume[1] - volume[0]) / (2 * e), rel=1e-4, abs=1e-3)
+
+
+@pytest.mark.parametrize("wall, keyed", [(3.0, True), (1.5, False)])
+def test_a_plane_across_thin_walls_is_measured_from_its_exact_section(wall, keyed):
+    """A square tube: every plane across it meets a ring too thin for any peg. Such planes are
+    not sampled (on a shell the grid is most of the search's cost and misses the walls): the
+    ring is a wall keys will join (3 mm) or, under the thinnest key's 2.2 mm, a section too
+    thin for any joint (1.5 mm), costed from the exact section alone, in the batch and in the
+    tree."""
+    from ChopperWorkbench.core import search as search_module
+    from ChopperWorkbench.core.candidates import evaluate_normal
+    from ChopperWorkbench.core.part import Part
+    from ChopperWorkbench.core.problem import Problem
+    mesh = closed(trimesh.boolean.difference([box((300, 100, 100)),
+                                              box((320, 100 - 2 * wall, 100 - 2 * wall))],
+                                             engine="manifold"))
+    settings = SearchSettings(printer=PRINTER, beam_width=2, plane_spacing=5,
+                              weights={**OFF, "part": 1.0, "connector": 1.0},
+                              connector_radius=2.2, connector_length=4.6, min_wall=1.2,
+                              connectors_required=False, thin_wall_joints=True)
+    problem = Problem(mesh, settings)
+    root = Part.from_mesh(mesh, problem)
+    tree = search_module.Tree({0: root}, [0], [])
+    batch = evaluate_normal(root, np.array([1.0, 0.0, 0.0]), problem)
+    sections = batch.sections
+    assert len(sections.points) == 0                      # no plane was sampled
+    ring = 100 ** 2 - (100 - 2 * wall) ** 2
+    for j in range(len(batch)):
+        assert [p.area for p in sections.walls[j]] == (pytest.approx([ring]) if keyed else [])
+        assert sections.missed[j] == (0 if keyed else 1)
+    _, values = objectives.score_batch(problem, tree, 0, batch,
+                                       search_module._candidates(tree, 0, batch))
+    cost = (objectives.KEYED_CONNECTOR_PARTS if keyed
+            else objectives.MISSING_CONNECTOR_PARTS) / problem.theta0
+    assert values["connector"] == pytest.approx(cost)
+    middle = int(np.argmin(np.abs(batch.offsets)))
+    child = search_module._cut(tree, 0, batch, middle, problem)
+    assert child.scores["connector"] == pytest.approx(cost)
+    assert len(child.state.records) == (1 if keyed else 0)

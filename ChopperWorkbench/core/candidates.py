@@ -19,7 +19,7 @@ import math
 import numpy as np
 import shapely
 from scipy import ndimage
-from shapely.geometry import Polygon
+from shapely.geometry import MultiPolygon, Polygon
 
 from . import obb
 from .part import MeshArrays
@@ -33,7 +33,10 @@ class Sections:
     component: np.ndarray   # (K,) connected component, numbered across the whole batch
     feasible: np.ndarray    # (K,) a connector fits here, with material on both sides
     cell_area: float        # mm² each sample stands for (the grid spacing squared)
-    missed: np.ndarray      # (m,) a component of this plane's section too thin for any sample
+    missed: np.ndarray      # (m,) components of this plane's section too thin for any sample
+    walls: list = None      # (m,) lists of the components, as polygons, of the planes whose
+                            # every component is too thin for a peg (no samples taken there)
+                            # but not too thin for a key; the narrower ones are ``missed``
 
 
 @dataclass
@@ -68,7 +71,7 @@ class CandidateBatch:
             whole = self.sections
             one.sections = Sections(whole.points[mine], np.zeros(int(mine.sum()), int),
                                     whole.component[mine], whole.feasible[mine],
-                                    whole.cell_area, whole.missed[j:j + 1])
+                                    whole.cell_area, whole.missed[j:j + 1], whole.walls[j:j + 1])
         elif settings.needs_sections:
             one.sections = _sections(part, self.normal, one.offsets, seams, settings)
         return one
@@ -262,31 +265,53 @@ def boundary_samples(seams, rows, count):
 
 
 def plane_axes(normal):
-    """Two unit vectors (2, 3) spanning the plane normal to ``normal``."""
-    n = np.asarray(normal, float)
-    helper = np.eye(3)[np.argmin(np.abs(n))]
-    u = np.cross(n, helper)
-    u /= np.linalg.norm(u)
-    return np.stack([u, np.cross(n, u)])
+    """Two unit vectors (2, 3) spanning the plane normal to ``normal`` (u × v = n)."""
+    x, y, z = (float(c) for c in normal)
+    ax, ay, az = abs(x), abs(y), abs(z)
+    # u = n × e, e the axis n is least along; v = n × u (written out: np.cross is slow on 3-vectors)
+    if ax <= ay and ax <= az:
+        u = (0.0, z, -y)
+    elif ay <= az:
+        u = (-z, 0.0, x)
+    else:
+        u = (y, -x, 0.0)
+    length = (u[0] ** 2 + u[1] ** 2 + u[2] ** 2) ** 0.5
+    u = (u[0] / length, u[1] / length, u[2] / length)
+    v = (y * u[2] - z * u[1], z * u[0] - x * u[2], x * u[1] - y * u[0])
+    return np.array([u, v])
 
 
 def section_shape(seams, row, normal):
     """The exact cross-section of plane ``row`` of a batch as a shapely geometry in the plane's
-    (u, v) = plane_axes(normal) coordinates: the seam segments chained into rings (each crossed
-    edge ends one segment and starts the next), counter-clockwise rings bounding material and
-    clockwise ones holes. Rings are added and taken away from the largest down, so where a
-    self-intersecting mesh gives overlapping rings the section is their union."""
-    keep = np.flatnonzero(seams.index == row)
-    if not len(keep):
-        return Polygon()
+    (u, v) = plane_axes(normal) coordinates (section_shapes, for one plane)."""
+    return section_shapes(seams, [row], normal)[0]
+
+
+def section_shapes(seams, rows, normal):
+    """The exact cross-sections of the planes ``rows`` of a batch, as shapely geometries in the
+    planes' (u, v) = plane_axes(normal) coordinates: the seam segments chained into rings (each
+    crossed edge ends one segment and starts the next), counter-clockwise rings bounding
+    material and clockwise ones holes. Rings are added and taken away from the largest down,
+    so where a self-intersecting mesh gives overlapping rings the section is their union."""
+    axes = plane_axes(normal)
+    order = np.argsort(seams.index, kind="stable")
+    bounds = np.searchsorted(seams.index[order], np.stack([rows, np.asarray(rows) + 1]))
+    shapes = []
+    for first_segment, last_segment in bounds.T:
+        keep = order[first_segment:last_segment]
+        shapes.append(_rings_to_shape(seams, keep, axes) if len(keep) else Polygon())
+    return shapes
+
+
+def _rings_to_shape(seams, keep, axes):
     start_edge, end_edge = seams.start_edge[keep], seams.end_edge[keep]
     order = np.argsort(start_edge, kind="stable")
     position = np.minimum(np.searchsorted(start_edge[order], end_edge), len(keep) - 1)
     following = order[position]
     following[start_edge[following] != end_edge] = -1      # an open chain: a mesh defect
-    flat = seams.start[keep] @ plane_axes(normal).T
+    flat = seams.start[keep] @ axes.T
     following = following.tolist()
-    seen = np.zeros(len(keep), bool)
+    seen = [False] * len(keep)
     rings = []
     for first in range(len(keep)):
         ring, k = [], first
@@ -295,12 +320,20 @@ def section_shape(seams, row, normal):
             ring.append(k)
             k = following[k]
         if len(ring) >= 3:
-            x, y = flat[ring].T
-            signed = 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
-            rings.append((abs(signed), signed > 0, shapely.make_valid(Polygon(flat[ring]))))
+            rings.append(flat[ring])
+    if not rings:
+        return Polygon()
+    loops = shapely.linearrings(np.concatenate(rings),
+                                indices=np.repeat(np.arange(len(rings)), [len(r) for r in rings]))
+    material = shapely.is_ccw(loops)
+    polygons = shapely.polygons(loops)
+    for k in np.flatnonzero(~shapely.is_valid(polygons)):     # a ring touching itself
+        polygons[k] = MultiPolygon(polygons_of(shapely.make_valid(polygons[k])))
+    if len(rings) == 1:
+        return polygons[0] if material[0] else Polygon()
     shape = Polygon()
-    for _, material, ring in sorted(rings, key=lambda r: -r[0]):
-        shape = shape.union(ring) if material else shape.difference(ring)
+    for k in np.argsort(-shapely.area(polygons), kind="stable"):
+        shape = shape.union(polygons[k]) if material[k] else shape.difference(polygons[k])
     return shape
 
 
@@ -336,6 +369,12 @@ def section_region(part, normal, offset):
                                      np.array([offset - gap, offset + gap]),
                                      np.zeros(len(mesh.faces)))
     return section_shape(seams, 0, normal).intersection(section_shape(seams, 1, normal))
+
+
+def narrower_than(polygons, width):
+    """(k,) whether each polygon (mm) is narrower than ``width`` everywhere: no disc of that
+    diameter fits in it."""
+    return shapely.is_empty(shapely.buffer(polygons, -0.5 * width, quad_segs=4))
 
 
 def polygons_of(region):
@@ -396,6 +435,8 @@ def _sections(part, normal, offsets, segments, settings):
     needed = radius + settings.min_wall
     axes = plane_axes(normal)
     m = len(offsets)
+    walls, narrow = _thin_planes(part, normal, offsets, segments, settings, needed)
+    thin = np.array([w is not None for w in walls], bool)
     flat = part.arrays().vertices @ axes.T
     low, high = flat.min(axis=0), flat.max(axis=0)
     width = float(np.max(high - low))
@@ -410,7 +451,7 @@ def _sections(part, normal, offsets, segments, settings):
     ends = np.vstack([segments.start, segments.end]) @ axes.T
     which = np.concatenate([segments.index, segments.index])
     box_lo, box_hi = _group_extrema(which, ends, m)
-    in_u = (u[None, :] >= box_lo[:, :1]) & (u[None, :] <= box_hi[:, :1])      # (m, nu)
+    in_u = (u[None, :] >= box_lo[:, :1]) & (u[None, :] <= box_hi[:, :1]) & ~thin[:, None]
     in_v = (v[None, :] >= box_lo[:, 1:]) & (v[None, :] <= box_hi[:, 1:])      # (m, nv)
     candidate = in_u[:, :, None] & in_v[:, None, :]                           # (m, nu, nv)
     j, iu, iv = np.nonzero(candidate)
@@ -422,7 +463,11 @@ def _sections(part, normal, offsets, segments, settings):
     structure = np.zeros((3, 3, 3), bool)
     structure[1] = ndimage.generate_binary_structure(2, 2)
     if settings.needs_connector:
-        labels, missed = _components(segments, inside_grid, axes, u[0], v[0], spacing, structure)
+        sampled = ~thin[segments.index]
+        labels, missed = _components(
+            Seams(segments.index[sampled], segments.start[sampled], segments.end[sampled],
+                  segments.start_edge[sampled], segments.end_edge[sampled]),
+            inside_grid, axes, u[0], v[0], spacing, structure)
     else:
         labels, missed = ndimage.label(inside_grid, structure=structure)[0], np.zeros(m, bool)
     inside = depth > 0
@@ -433,7 +478,47 @@ def _sections(part, normal, offsets, segments, settings):
     for t in (-0.5 * length, 0.5 * length):
         if fits.any():
             fits[fits] = part_depth(part, field, points[fits] + t * normal) - field.pitch >= needed
-    return Sections(points, j, labels[j, iu, iv], fits, spacing ** 2, missed)
+    return Sections(points, j, labels[j, iu, iv], fits, spacing ** 2,
+                    missed.astype(int) + narrow, [w or [] for w in walls])
+
+
+def _thin_planes(part, normal, offsets, segments, settings, needed):
+    """The planes whose section is exactly known to hold no peg: every component's inscribed
+    radius is under ``needed`` (a peg site needs that much material around it in the plane,
+    and more in depth). For them the grid is not needed (on a thin shell it is most of the
+    cost, and its samples miss the walls): their components are taken from the exact section,
+    each a wall for keys or, narrower than Problem.sliver_width, too thin for any joint.
+    Returns (walls (m,): a list of polygons per such plane, else None; narrow (m,) counts).
+    Planes through a vertex, where the seams may hold faces lying on the plane, and every
+    plane when the structure term reads the samples, are left to the grid."""
+    m = len(offsets)
+    walls, narrow = [None] * m, np.zeros(m, int)
+    if not settings.needs_connector or settings.stress is not None:
+        return walls, narrow
+    heights = np.sort(part.arrays().vertices @ normal)
+    tolerance = SECTION_GAP * max(float(heights[-1] - heights[0]), 1.0)
+    near = np.searchsorted(heights, offsets - tolerance), np.searchsorted(heights,
+                                                                          offsets + tolerance)
+    # A region whose every point lies within ρ of its boundary has area ≤ ρ × perimeter: a
+    # plane whose section's area / perimeter reaches ``needed`` has room for a peg somewhere.
+    start, end = segments.start @ plane_axes(normal).T, segments.end @ plane_axes(normal).T
+    area = 0.5 * np.bincount(segments.index, start[:, 0] * end[:, 1] - start[:, 1] * end[:, 0],
+                             minlength=m)
+    perimeter = np.bincount(segments.index, np.linalg.norm(end - start, axis=1), minlength=m)
+    rows = np.flatnonzero((near[1] == near[0]) & (area < needed * perimeter) & (perimeter > 0))
+    polygons = [polygons_of(shape) for shape in section_shapes(segments, rows, normal)]
+    every = [p for row in polygons for p in row]
+    if not every:
+        return walls, narrow
+    peg_free, sliver = narrower_than(every, 2 * needed), narrower_than(every, settings.sliver_width)
+    first = 0
+    for j, row in zip(rows, polygons):
+        last = first + len(row)
+        if row and peg_free[first:last].all():
+            walls[j] = [p for p, s in zip(row, sliver[first:last]) if not s]
+            narrow[j] = int(sliver[first:last].sum())
+        first = last
+    return walls, narrow
 
 
 def _components(segments, inside_grid, axes, u0, v0, spacing, structure):

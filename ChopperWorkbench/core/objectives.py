@@ -9,7 +9,6 @@ Each objective scores a tree two ways, from one formula:
 from dataclasses import dataclass
 
 import numpy as np
-import shapely
 from scipy.spatial import ConvexHull, QhullError
 
 # Paper §4 weights; α_structure is off unless the user gives an upright direction.
@@ -231,7 +230,8 @@ class Connector(Objective):
         for k, (start, end) in enumerate(zip(ends - np.diff(ends, prepend=0), ends)):
             add(rows[k:k + 1], component_ratio(points[start:end], feasible[start:end],
                                                sections.cell_area, radius, normal))
-        missing += sections.missed[b.rows]          # a component too thin to sample
+        missing += sections.missed[b.rows]          # components too thin to sample
+        unsited += [len(sections.walls[row]) for row in b.rows]    # walls known exactly
         return _connector_value(problem, worst, unsited, missing, slivers)
 
     def tree(self, problem, tree):
@@ -275,12 +275,6 @@ def _connector_value(problem, worst, unsited, missing, slivers):
         for count, cost in ((unsited, keyed), (missing, glue), (slivers, sliver)):
             value = value + np.where(count > 0, cost * count, 0.0)
     return value
-
-
-def is_sliver(polygon, width):
-    """Whether a piece of a section (shapely, mm) is narrower than ``width`` everywhere: no
-    disc of that diameter fits in it."""
-    return shapely.buffer(polygon, -0.5 * width, quad_segs=4).is_empty
 
 
 def component_ratio(points, feasible, cell_area, radius, normal):

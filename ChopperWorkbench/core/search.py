@@ -12,7 +12,8 @@ import numpy as np
 import shapely
 
 from . import objectives
-from .candidates import clip_region, evaluate_normal, plane_axes, polygons_of, section_region
+from .candidates import (clip_region, evaluate_normal, narrower_than, plane_axes, polygons_of,
+                         section_region)
 from .normals import candidate_normals
 from .part import Part, cut_mesh
 from .plan import BELOW, ABOVE, Cut, Plan
@@ -72,7 +73,7 @@ class Record:
                                                        self.normal, self.offset, extent)):
                     if polygon.area <= 1e-9 * self.shape.area:
                         continue
-                    if objectives.is_sliver(polygon, sliver_width):
+                    if narrower_than(polygon, sliver_width):
                         slivers += 1
                     else:
                         kept.append(polygon)
@@ -386,7 +387,12 @@ def _next_records(tree, target, batch, j, problem):
             records += pieces
             slivers += thin
     sections = batch.sections
+    for wall in sections.walls[j]:        # a plane whose every component is too thin for a peg
+        records.append(_record(normal, np.empty((0, 3)), np.empty(0, bool), sections.cell_area,
+                               problem.connector_radius, offset, wall))
     mine = sections.index == j
+    if not mine.any():
+        return tuple(records), slivers
     region = polygons_of(section_region(part, normal, offset))
     axes = plane_axes(normal)
     for label in np.unique(sections.component[mine]):
