@@ -195,6 +195,43 @@ def test_build_drops_a_connector_the_brep_check_refuses_and_says_why(doc):
     assert "B-rep check" in reason and "1.2 mm" in reason
 
 
+@pytest.mark.parametrize("mesh", [False, True])
+def test_a_connector_the_pieces_refuse_is_placed_again_a_rung_down(doc, mesh):
+    """Where the real piece has less room around a socket than the placement's checks saw
+    (corpus shoe_rack: 0.04 mm³ of an envelope outside, a section left glued), the component
+    takes the next rung of its ladder at a site clear of the others, instead of glue."""
+    from ChopperWorkbench.cad import document
+    from ChopperWorkbench.core import connectors
+    from ChopperWorkbench.core.part import prepare_mesh
+    import trimesh
+    box = trimesh.creation.box((450, 100, 60)).apply_translation((225, 50, 30))
+    plan = bar_plan()
+    layout = connectors.layout(prepare_mesh(box.vertices, box.faces), plan, ConnectorSettings(),
+                               printer=PRINTER)
+    moved = layout.connectors[0]
+    rung = layout.components[moved.component].scale
+    # the component's only connector, moved where its socket breaks through the side
+    layout.connectors = [j for j in layout.connectors
+                         if j is moved or j.component != moved.component]
+    moved.position = np.array([moved.position[0], 3.0, 30.0])
+    if mesh:
+        from ChopperWorkbench.cad import meshes
+        source = doc.addObject("Mesh::Feature", "Bar")
+        source.Mesh = meshes.to_freecad(box)
+    else:
+        import Part
+        source = doc.addObject("Part::Feature", "Bar")
+        source.Shape = Part.makeBox(450, 100, 60)
+    chop = document.build(doc, source, plan, SearchSettings(printer=PRINTER), layout=layout,
+                          joints=ConnectorSettings())
+    assert all(not p.ConnectorIssues for p in document.pieces_of(chop))
+    again = [j for j in layout.connectors if j.component == moved.component]
+    assert again and moved not in layout.connectors
+    assert layout.components[moved.component].scale < rung
+    assert not layout.missing()
+    assert len(document.connectors_of(chop)) == len(layout.connectors)
+
+
 def test_mesh_pieces_get_pegs_and_sockets_as_exact_mesh_booleans(doc):
     from ChopperWorkbench.cad import document, export, meshes
     from ChopperWorkbench.core import meshcut

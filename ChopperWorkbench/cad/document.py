@@ -139,18 +139,10 @@ def build(doc, source_obj, plan, settings, avoid=(), prefer=(), layout=None, joi
             piece.Sides = [side for _, side in path]
             if leaf in plan.print_frames:
                 piece.SearchFrame = [float(v) for v in np.ravel(plan.print_frames[leaf])]
-        connectors = []
-        if layout is not None and layout.connectors:
-            connectors = _add_connectors(doc, added, chop, layout, planes, pieces)
-        # The Chop's properties are all set before each recompute: setting one afterwards would
-        # leave the Chop touched, and the next recompute would redo every piece.
-        if layout is not None:
-            chop.Sections = _sections_json(layout)
-        _recompute(doc, added)
-        if layout is not None and _drop_failed_connectors(doc, added, connectors,
-                                                          pieces.values(), layout):
-            chop.Sections = _sections_json(layout)
+        if layout is None:
             _recompute(doc, added)
+        else:
+            _settle_connectors(doc, added, chop, layout, planes, pieces)
         return chop
     except BaseException:
         for obj in reversed(added):
@@ -193,9 +185,10 @@ def _scale(joint, prop):
     return 1.0
 
 
-def _add_connectors(doc, added, chop, layout, planes, pieces):
+def _add_connectors(doc, added, chop, joints, planes, pieces, first=1):
+    """A Connector object for each core Connector of ``joints``, numbered from ``first``."""
     made = []
-    for number, joint in enumerate(layout.connectors, 1):
+    for number, joint in enumerate(joints, first):
         obj = _add(doc, added, "Part::FeaturePython", "Connector", features.Connector)
         obj.Label = f"Connector {number}"
         obj.Chop, obj.Cut, obj.Section = chop, planes[joint.cut], joint.component
@@ -233,24 +226,57 @@ def _on_plane(plane, position, axis, direction=None):
     return App.Placement(local, App.Rotation(matrix))
 
 
-def _drop_failed_connectors(doc, added, connectors, pieces, layout):
-    """Remove the connectors the pieces' B-rep check refused; their components say why."""
+def _settle_connectors(doc, added, chop, layout, planes, pieces):
+    """Add the layout's connectors and recompute. Where a piece's B-rep check refuses one (the
+    real piece has less room around its socket than the mesh the placement checked), remove
+    it and place its component again on the next rung of its ladder (a smaller peg, then
+    keys: Layout.place_again), until the pieces accept every connector or a component has
+    no rung left; that one keeps the refusal as its reason."""
+    # The Chop's properties are all set before each recompute: setting one afterwards would
+    # leave the Chop touched, and the next recompute would redo every piece.
+    made = _add_connectors(doc, added, chop, layout.connectors, planes, pieces)
+    chop.Sections = _sections_json(layout)
+    _recompute(doc, added)
+    refusals, number = {}, len(made)
+    while True:
+        refused = _drop_refused_connectors(doc, added, made, pieces.values(), layout)
+        if not refused:
+            break
+        refusals.update(refused)
+        again = layout.place_again()
+        made += _add_connectors(doc, added, chop, again, planes, pieces, number + 1)
+        number += len(again)
+        if not again:
+            break
+        _recompute(doc, added)
+    joined = {j.component for j in layout.connectors}
+    for k, issue in refusals.items():
+        if k not in joined:
+            layout.components[k].reason = "the B-rep check refused its connector: " + issue
+    if refusals:
+        chop.Sections = _sections_json(layout)
+        _recompute(doc, added)
+
+
+def _drop_refused_connectors(doc, added, connectors, pieces, layout):
+    """Remove the connectors the pieces' B-rep check refused (from ``connectors``, the layout
+    and the document). Returns {component index: the refusal}."""
     failed = {}
     for piece in pieces:
         for issue in piece.ConnectorIssues:
             failed.setdefault(issue.split(":")[0], issue)
     by_label = {c.Label: (c, j) for c, j in zip(connectors, layout.connectors)}
+    refused = {}
     for label, issue in failed.items():
         obj, joint = by_label[label]
         for piece in (obj.Male, obj.Female):
             piece.Connectors = [c for c in piece.Connectors if c != obj]
         layout.connectors.remove(joint)
-        component = layout.components[joint.component]
-        if not any(j.component == joint.component for j in layout.connectors):
-            component.reason = "the B-rep check refused its connector: " + issue.split(": ", 1)[1]
+        refused[joint.component] = issue.split(": ", 1)[1]
+        connectors.remove(obj)
         added.remove(obj)
         doc.removeObject(obj.Name)
-    return bool(failed)
+    return refused
 
 
 def remove_chop(chop):
@@ -398,13 +424,7 @@ def place_connectors(chop):
         piece.Connectors = []
     for old in connectors_of(chop):
         doc.removeObject(old.Name)
-    added = []
-    made = _add_connectors(doc, added, chop, layout, planes_of(chop), pieces)
-    chop.Sections = _sections_json(layout)
-    _recompute(doc, added)
-    if _drop_failed_connectors(doc, added, made, pieces.values(), layout):
-        chop.Sections = _sections_json(layout)
-        _recompute(doc, added)
+    _settle_connectors(doc, [], chop, layout, planes_of(chop), pieces)
     return layout
 
 

@@ -186,6 +186,17 @@ class Layout:
     connectors: list
     seconds: dict               # {"sites": s, "anneal": s}
     wanted: bool = True         # False: glue only (kind "none"), so none is missing
+    unblock: object = field(default=None, repr=False)   # connectors -> connectors (_unblocked)
+
+    def place_again(self):
+        """Connectors for the components that had one and lost it (the pieces' check refused
+        it), each on the next rung of its ladder down from the one refused, at a site that
+        meets no other connector: added to ``connectors`` and returned."""
+        if self.unblock is None:
+            return []
+        before = {id(j) for j in self.connectors}
+        self.connectors = self.unblock(self.connectors)
+        return [j for j in self.connectors if id(j) not in before]
 
     def missing(self):
         """Components with no connector, and why: [(Component, reason)]."""
@@ -237,15 +248,20 @@ def layout(mesh, plan, settings, printer=None, field=None, margin=0.0):
         connectors = _fit_pegs(plan, connectors, dowel_room, components, boxes, printer,
                                settings)
         connectors = _without_interference(connectors, settings)
-    connectors = _unblocked(plan, components, connectors, settings,
-                            lambda c, below: _sites(plan, c, settings, field, levels, margin,
-                                                    boxes, printer, below=below))
-    for k, c in enumerate(components):
-        if c.scale is not None and not c.reason and not any(j.component == k for j in connectors):
-            c.reason = ("every site, at every size down to the smallest, interferes with a "
-                        "connector of another cut")
-    return Layout(components, connectors,
-                  {"sites": sited - started, "anneal": time.perf_counter() - sited})
+    def unblock(connectors):
+        connectors = _unblocked(plan, components, connectors, settings,
+                                lambda c, below: _sites(plan, c, settings, field, levels, margin,
+                                                        boxes, printer, below=below))
+        for k, c in enumerate(components):
+            if (c.scale is not None and not c.reason
+                    and not any(j.component == k for j in connectors)):
+                c.reason = ("every site, at every size down to the smallest, interferes with a "
+                            "connector of another cut")
+        return connectors
+
+    return Layout(components, unblock(connectors),
+                  {"sites": sited - started, "anneal": time.perf_counter() - sited},
+                  unblock=unblock)
 
 
 def _normal(plan, k):
