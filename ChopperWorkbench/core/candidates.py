@@ -495,6 +495,13 @@ def _thin_planes(part, normal, offsets, segments, settings, needed):
     walls, narrow = [None] * m, np.zeros(m, int)
     if not settings.needs_connector or settings.stress is not None:
         return walls, narrow
+    # Only on a shell, whose mean thickness (2 × volume / surface area) is under ``needed``:
+    # elsewhere few planes are thin everywhere, and their near-equal exact costs made the
+    # search measure 2.5× more candidates (corpus trimesh_base_interface, mean thickness
+    # 4.6 mm: 12,275 against 4,444 in three steps).
+    area = 0.5 * float(np.linalg.norm(_triangle_terms(part)[1], axis=1).sum())
+    if 2 * part.volume > needed * area:
+        return walls, narrow
     heights = np.sort(part.arrays().vertices @ normal)
     tolerance = SECTION_GAP * max(float(heights[-1] - heights[0]), 1.0)
     near = np.searchsorted(heights, offsets - tolerance), np.searchsorted(heights,

@@ -41,11 +41,23 @@ class Record:
     shape: object = None    # its exact region (shapely, plane_axes(normal) coordinates) or None
 
     def centre(self):
-        if len(self.points) or self.shape is None:
-            return self.points.mean(axis=0)
-        point = self.shape.representative_point()
-        u, v = plane_axes(self.normal)
-        return self.offset * self.normal + point.x * u + point.y * v
+        """A point of the component (made once: records_on asks on every candidate)."""
+        if not hasattr(self, "_centre"):
+            if len(self.points) or self.shape is None:
+                self._centre = self.points.mean(axis=0)
+            else:
+                self._centre = self._in_space(shapely.get_coordinates(
+                    self.shape.representative_point()))[0]
+        return self._centre
+
+    def corners(self):
+        """(k, 3) the vertices of the exact region, in space (made once)."""
+        if not hasattr(self, "_corners"):
+            self._corners = self._in_space(shapely.get_coordinates(self.shape))
+        return self._corners
+
+    def _in_space(self, flat):
+        return self.offset * self.normal + flat @ plane_axes(self.normal)
 
     def grown_area(self):
         """a_G of the whole component: its feasible sites' hull grown by the connector radius
@@ -63,6 +75,13 @@ class Record:
         wall. Without the exact shape, the samples alone tell the two sides."""
         h = self.points @ normal
         feasible = self.feasible & (np.abs(h - offset) >= clear)
+        if self.shape is not None:
+            heights = self.corners() @ normal
+            if heights.min() >= offset or heights.max() <= offset:    # not split: thinned
+                if np.array_equal(feasible, self.feasible):
+                    return [self], 0
+                return [_record(self.normal, self.points, feasible, self.cell_area,
+                                self.radius, self.offset, self.shape)], 0
         pieces, slivers = [], 0
         for side, mask in ((BELOW, h < offset), (ABOVE, h >= offset)):
             shape = None
