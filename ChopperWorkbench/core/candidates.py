@@ -487,7 +487,8 @@ def _thin_planes(part, normal, offsets, segments, settings, needed):
     radius is under ``needed`` (a peg site needs that much material around it in the plane,
     and more in depth). For them the grid is not needed (on a thin shell it is most of the
     cost, and its samples miss the walls): their components are taken from the exact section,
-    each a wall for keys or, narrower than Problem.sliver_width, too thin for any joint.
+    each a wall for keys or, narrower than Problem.sliver_width where the sections
+    Problem.key_depth before and behind it overlap it, too thin for any joint.
     Returns (walls (m,): a list of polygons per such plane, else None; narrow (m,) counts).
     Planes through a vertex, where the seams may hold faces lying on the plane, and every
     plane when the structure term reads the samples, are left to the grid."""
@@ -517,7 +518,18 @@ def _thin_planes(part, normal, offsets, segments, settings, needed):
     every = [p for row in polygons for p in row]
     if not every:
         return walls, narrow
-    peg_free, sliver = narrower_than(every, 2 * needed), narrower_than(every, settings.sliver_width)
+    # A key needs the wall to run on behind the cut, as far as its groove reaches, on both
+    # sides: a plane slanting across a thin wall meets a wider strip than the wall is thick.
+    heights = part.arrays().vertices @ normal
+    behind = [section_shapes(_volumes_and_seams(part, normal, heights, offsets[rows] + t,
+                                                np.zeros(len(part.arrays().faces)))[2],
+                             np.arange(len(rows)), normal)
+              for t in (-settings.key_depth, settings.key_depth)]
+    owner = np.repeat(np.arange(len(rows)), [len(row) for row in polygons])
+    keyable = shapely.intersection(shapely.intersection(every, np.take(behind[0], owner)),
+                                   np.take(behind[1], owner))
+    peg_free = narrower_than(every, 2 * needed)
+    sliver = narrower_than(keyable, settings.sliver_width)
     first = 0
     for j, row in zip(rows, polygons):
         last = first + len(row)

@@ -72,6 +72,7 @@ class ConnectorSettings:
         return {"connector_radius": self.hole_radius(smallest),
                 "connector_length": 2.0 * depth, "min_wall": self.min_wall,
                 "fragility_tau": 3.0 * smallest, "sliver_width": self.thinnest_wall,
+                "key_depth": self.thinnest_key_depth,
                 "connectors_required": False, "thin_wall_joints": self.keys}
 
     @property
@@ -86,6 +87,13 @@ class ConnectorSettings:
         smallest = min(self.min_radius, self.radius)
         return 2 * (self.hole_radius(smallest, "pentagon" if self.kind == "auto" else None)
                     + self.min_wall)
+
+    @property
+    def thinnest_key_depth(self):
+        """How far (mm) the thinnest key's groove reaches behind the cut: a thin section takes a
+        key only where the wall runs on that far on both sides."""
+        height, _ = self.key_size(self.scales("key")[-1] * self.radius)
+        return height + self.depth_clearance
 
     @property
     def full_length(self):

@@ -29,6 +29,8 @@ class SearchSettings:
     thin_wall_joints: bool = False          # True: keys join walls too thin for a peg
     sliver_width: float = None              # mm: a section piece narrower joins nothing;
                                             # default: the thinnest the default joints join
+    key_depth: float = None                 # mm the thinnest key's groove reaches; default:
+                                            # the default connectors'
     fragility_normal: float = 0.95          # T_n
     fragility_tau: float = None             # mm; default 1.5 × connector diameter
     section_grid: int = 24                  # samples across a part's width on each plane
@@ -76,11 +78,12 @@ class Problem:
         self.min_wall = float(settings.min_wall)
         self.connectors_required = bool(settings.connectors_required)
         self.thin_wall_joints = bool(settings.thin_wall_joints)
-        if settings.sliver_width is None:
-            from .connectors import ConnectorSettings
-            self.sliver_width = ConnectorSettings(min_wall=settings.min_wall).thinnest_wall
-        else:
-            self.sliver_width = float(settings.sliver_width)
+        from .connectors import ConnectorSettings
+        default = ConnectorSettings(min_wall=settings.min_wall)
+        self.sliver_width = float(default.thinnest_wall if settings.sliver_width is None
+                                  else settings.sliver_width)
+        self.key_depth = float(default.thinnest_key_depth if settings.key_depth is None
+                               else settings.key_depth)
         self.grid_size = int(settings.section_grid)
         self.fragility_normal = float(settings.fragility_normal)
         self.fragility_tau = float(settings.fragility_tau if settings.fragility_tau is not None
