@@ -17,7 +17,9 @@ def bar_plan():
                 [1, 3, 4], print_frames={leaf: np.eye(3) for leaf in (1, 3, 4)})
 
 
-def chop_bar(doc, joints=ConnectorSettings(), mesh=False, printer=PRINTER):
+def chop_bar(doc, joints=ConnectorSettings(), mesh=False, printer=PRINTER, adjust=None):
+    """The bar chopped by bar_plan (a solid, or a mesh), its connectors placed; ``adjust``
+    may change the Layout before the document is built."""
     import Part
     import trimesh
     from ChopperWorkbench.cad import document, meshes
@@ -34,6 +36,8 @@ def chop_bar(doc, joints=ConnectorSettings(), mesh=False, printer=PRINTER):
     plan = bar_plan()
     layout = connectors.layout(prepare_mesh(box.vertices, box.faces), plan, joints,
                                printer=printer)
+    if adjust:
+        adjust(layout)
     return document.build(doc, source, plan, SearchSettings(printer=printer), layout=layout,
                           joints=joints), layout
 
@@ -201,29 +205,17 @@ def test_a_connector_the_pieces_refuse_is_placed_again_a_rung_down(doc, mesh):
     (corpus shoe_rack: 0.04 mm³ of an envelope outside, a section left glued), the component
     takes the next rung of its ladder at a site clear of the others, instead of glue."""
     from ChopperWorkbench.cad import document
-    from ChopperWorkbench.core import connectors
-    from ChopperWorkbench.core.part import prepare_mesh
-    import trimesh
-    box = trimesh.creation.box((450, 100, 60)).apply_translation((225, 50, 30))
-    plan = bar_plan()
-    layout = connectors.layout(prepare_mesh(box.vertices, box.faces), plan, ConnectorSettings(),
-                               printer=PRINTER)
-    moved = layout.connectors[0]
-    rung = layout.components[moved.component].scale
-    # the component's only connector, moved where its socket breaks through the side
-    layout.connectors = [j for j in layout.connectors
-                         if j is moved or j.component != moved.component]
-    moved.position = np.array([moved.position[0], 3.0, 30.0])
-    if mesh:
-        from ChopperWorkbench.cad import meshes
-        source = doc.addObject("Mesh::Feature", "Bar")
-        source.Mesh = meshes.to_freecad(box)
-    else:
-        import Part
-        source = doc.addObject("Part::Feature", "Bar")
-        source.Shape = Part.makeBox(450, 100, 60)
-    chop = document.build(doc, source, plan, SearchSettings(printer=PRINTER), layout=layout,
-                          joints=ConnectorSettings())
+    found = {}
+
+    def break_one(layout):        # the component's only connector, its socket through the side
+        moved = found["moved"] = layout.connectors[0]
+        found["rung"] = layout.components[moved.component].scale
+        layout.connectors = [j for j in layout.connectors
+                             if j is moved or j.component != moved.component]
+        moved.position = np.array([moved.position[0], 3.0, 30.0])
+
+    chop, layout = chop_bar(doc, mesh=mesh, adjust=break_one)
+    moved, rung = found["moved"], found["rung"]
     assert all(not p.ConnectorIssues for p in document.pieces_of(chop))
     again = [j for j in layout.connectors if j.component == moved.component]
     assert again and moved not in layout.connectors
