@@ -500,12 +500,13 @@ def _thin_planes(part, normal, offsets, segments, settings, needed):
     # elsewhere few planes are thin everywhere, and their near-equal exact costs made the
     # search measure 2.5× more candidates (corpus trimesh_base_interface, mean thickness
     # 4.6 mm: 12,275 against 4,444 in three steps).
-    area = 0.5 * float(np.linalg.norm(_triangle_terms(part)[1], axis=1).sum())
-    if 2 * part.volume > needed * area:
+    surface = 0.5 * float(np.linalg.norm(_triangle_terms(part)[1], axis=1).sum())
+    if 2 * part.volume > needed * surface:
         return walls, narrow
-    heights = np.sort(part.arrays().vertices @ normal)
-    tolerance = SECTION_GAP * max(float(heights[-1] - heights[0]), 1.0)
-    near = np.searchsorted(heights, offsets - tolerance), np.searchsorted(heights,
+    heights = part.arrays().vertices @ normal
+    ordered = np.sort(heights)
+    tolerance = SECTION_GAP * max(float(ordered[-1] - ordered[0]), 1.0)
+    near = np.searchsorted(ordered, offsets - tolerance), np.searchsorted(ordered,
                                                                           offsets + tolerance)
     # A region whose every point lies within ρ of its boundary has area ≤ ρ × perimeter: a
     # plane whose section's area / perimeter reaches ``needed`` has room for a peg somewhere.
@@ -520,7 +521,6 @@ def _thin_planes(part, normal, offsets, segments, settings, needed):
         return walls, narrow
     # A key needs the wall to run on behind the cut, as far as its groove reaches, on both
     # sides: a plane slanting across a thin wall meets a wider strip than the wall is thick.
-    heights = part.arrays().vertices @ normal
     behind = [section_shapes(_volumes_and_seams(part, normal, heights, offsets[rows] + t,
                                                 np.zeros(len(part.arrays().faces)))[2],
                              np.arange(len(rows)), normal)
