@@ -25,8 +25,8 @@ import shapely.ops
 from scipy.spatial import cKDTree
 from shapely.geometry import Polygon
 
-from . import anneal, candidates, joints
-from .candidates import clip_region, plane_axes, polygons_of
+from . import anneal, joints
+from .candidates import Surface, clip_region, plane_axes, polygons_of, section_region
 from .plan import ABOVE, BELOW
 
 KINDS = ("auto", "pentagon", "key", "dowel", "none")
@@ -352,11 +352,11 @@ def _clear_sites(positions, axes, component, connectors, settings):
 def cross_sections(mesh, plan):
     """The components of every cut's cross-section, split by the later cuts: [Component]."""
     components = []
-    surface = candidates.Surface(mesh)
+    surface = Surface(mesh)
     for k, cut in enumerate(plan.cuts):
         normal = np.asarray(cut.normal, float)
         axes = plane_axes(normal)
-        section = candidates.section_region(surface, normal, cut.offset)
+        section = section_region(surface, normal, cut.offset)
         if section.is_empty:
             continue
         extent = 4.0 * float(np.linalg.norm(np.ptp(mesh.bounds, axis=0))) + 1.0
@@ -563,14 +563,14 @@ class _Levels:
 
     def __init__(self, mesh, plan):
         self.mesh, self.plan, self.cache = mesh, plan, {}
-        self.surface = candidates.Surface(mesh)
+        self.surface = Surface(mesh)
 
     def region(self, k, leaf, t):
         key = (k, leaf, round(t, 6))
         if key not in self.cache:
             cut = self.plan.cuts[k]
             normal = np.asarray(cut.normal, float)
-            section = candidates.section_region(self.surface, normal, cut.offset + t)
+            section = section_region(self.surface, normal, cut.offset + t)
             extent = 4.0 * float(np.linalg.norm(np.ptp(self.mesh.bounds, axis=0))) + 1.0
             region = clip_region(section, _leaf_cell(self.plan, leaf, k), normal,
                                  cut.offset + t, extent) if not section.is_empty else section
