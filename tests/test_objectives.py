@@ -434,3 +434,68 @@ def test_a_plane_across_thin_walls_is_measured_from_its_exact_section(wall, keye
     child = search_module._cut(tree, 0, batch, middle, problem)
     assert child.scores["connector"] == pytest.approx(cost)
     assert len(child.state.records) == (1 if keyed else 0)
+
+
+def test_the_search_bound_counts_the_walls_of_earlier_cuts_and_stays_below_the_exact_cost():
+    """After a cut across a 3 mm tube leaves a wall for keys, the cheap bound of every next cut
+    of a half (no sections measured) already counts that wall, and never exceeds the cost the
+    sections then measure, where the next cut may split the wall or leave it whole."""
+    from ChopperWorkbench.core import search as search_module
+    from ChopperWorkbench.core.candidates import evaluate_normal
+    from ChopperWorkbench.core.part import Part
+    from ChopperWorkbench.core.problem import Problem
+    mesh = closed(trimesh.boolean.difference([box((300, 100, 100)), box((320, 94, 94))],
+                                             engine="manifold"))
+    settings = SearchSettings(printer=PRINTER, beam_width=2, plane_spacing=5,
+                              weights={**OFF, "part": 1.0, "connector": 1.0},
+                              connector_radius=2.2, connector_length=4.6, min_wall=1.2,
+                              connectors_required=False, thin_wall_joints=True)
+    problem = Problem(mesh, settings)
+    root = Part.from_mesh(mesh, problem)
+    tree = search_module.Tree({0: root}, [0], [])
+    batch = evaluate_normal(root, np.array([1.0, 0.0, 0.0]), problem)
+    child = search_module._cut(tree, 0, batch, int(np.argmin(np.abs(batch.offsets))), problem)
+    keyed = objectives.KEYED_CONNECTOR_PARTS / problem.theta0
+    for target in child.leaves:
+        part = child.parts[target]
+        for normal in (np.array([1.0, 0, 0]), np.array([0, 1.0, 0]),
+                       np.array([1.0, 0, 1]) / np.sqrt(2)):
+            bound_batch = evaluate_normal(part, normal, problem, sections=False)
+            exact_batch = evaluate_normal(part, normal, problem)
+            leaves = search_module._candidates(child, target, bound_batch)
+            _, bound = objectives.score_batch(problem, child, target, bound_batch, leaves)
+            _, exact = objectives.score_batch(problem, child, target, exact_batch, leaves)
+            assert (bound["connector"] >= keyed * (1 - 1e-12)).all()    # the earlier wall
+            assert (bound["connector"] <= exact["connector"] * (1 + 1e-12)).all()
+
+
+def test_section_rings_chain_the_same_in_a_closed_mesh_and_around_a_defect():
+    """candidates._chain: segments keyed by the edges they start and end on form rings, each in
+    order; where a defect leaves a chain open, the chain is still one ring, in order."""
+    from ChopperWorkbench.core.candidates import _chain
+    rng = np.random.default_rng(2)
+    lengths = [5, 3, 12]
+    keys = rng.permutation(sum(lengths)) + 100            # the edge each ring position starts on
+    starts, ends, first = [], [], 0
+    for n in lengths:
+        ring = keys[first:first + n]
+        starts += list(ring)
+        ends += list(np.roll(ring, -1))
+        first += n
+    for open_chain in (False, True):
+        start, end = np.array(starts), np.array(ends)
+        if open_chain:
+            end[4] = 999                                    # ring 0's last segment leads nowhere
+        shuffle = rng.permutation(len(start))
+        ring, rank = _chain(start[shuffle], end[shuffle])
+        position = np.empty(len(start), int)
+        position[shuffle] = np.arange(len(start))           # where each segment went
+        for first, n in zip(np.cumsum([0] + lengths[:-1]), lengths):
+            mine = position[first:first + n]
+            assert len(set(ring[mine])) == 1 and (np.bincount(ring)[ring[mine[0]]] == n)
+            order = mine[np.argsort(rank[mine])]
+            # in ring order: each segment ends where the next starts (an open ring at its gap)
+            following = np.roll(order, -1)
+            joined = start[shuffle][following] == end[shuffle][order]
+            assert joined.sum() >= n - 1
+            assert joined.all() or open_chain

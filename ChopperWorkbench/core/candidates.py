@@ -160,12 +160,7 @@ def _volumes_and_seams(part, normal, heights, offsets, face_penalty):
     """Volume under each plane n·x = offsets[j], (m,), the penalty-weighted length of the
     plane's intersection with the surface, (m,), with face_penalty (F,) per face, and its
     segments (Seams)."""
-    mesh = part.arrays()
-    vertices, faces = mesh.vertices, mesh.faces
-    face_h = heights[faces]                                    # (F, 3)
-    h0, h1, h2 = face_h[:, 0], face_h[:, 1], face_h[:, 2]     # (faster than max(axis=1))
-    top = np.maximum(np.maximum(h0, h1), h2)
-    bottom = np.minimum(np.minimum(h0, h1), h2)
+    top, bottom = _face_extent(part, heights)
     # Whole triangles: det(a-o, b-o, c-o) = det(a, b, c) - o·((b-a)×(c-a)), o = d n.
     det0, area_normals = _triangle_terms(part)
     # A triangle whose top is below plane j counts whole for every plane from j on: binned by
@@ -175,39 +170,70 @@ def _volumes_and_seams(part, normal, heights, offsets, face_penalty):
     cum_det = np.cumsum(np.bincount(first_above, det0, minlength=m + 1))[:m]
     cum_area = np.cumsum(np.bincount(first_above, area_normals @ normal, minlength=m + 1))[:m]
     six_volume = cum_det - offsets * cum_area
-    seam = np.zeros(len(offsets))
-    segments = Seams(np.empty(0, int), np.empty((0, 3)), np.empty((0, 3)), np.empty(0, int),
-                     np.empty(0, int))
+    seam = np.zeros(m)
+    crossing = _straddling(part, normal, heights, offsets, top, bottom)
+    if crossing is None:
+        return six_volume / 6.0, seam, _seams_of(part, normal, None)
+    face, j, lone_under, _, (A, B, C), p_ab, p_ac, _ = crossing
+    clipped = np.where(lone_under, _det(A, p_ab, p_ac), _det(p_ab, B, C) + _det(p_ab, C, p_ac))
+    six_volume += np.bincount(j, clipped, minlength=m)
+    length = np.linalg.norm(p_ab - p_ac, axis=1)
+    seam = np.bincount(j, length * face_penalty[face], minlength=m)
+    return six_volume / 6.0, seam, _seams_of(part, normal, crossing)
 
+
+def _seams(part, normal, heights, offsets):
+    """The Seams of the planes n·x = offsets alone (no volumes: _volumes_and_seams)."""
+    top, bottom = _face_extent(part, heights)
+    return _seams_of(part, normal, _straddling(part, normal, heights, offsets, top, bottom))
+
+
+def _face_extent(part, heights):
+    """Each triangle's highest and lowest corner along the normal, (F,) each."""
+    face_h = heights[part.arrays().faces]
+    h0, h1, h2 = face_h[:, 0], face_h[:, 1], face_h[:, 2]     # (faster than max(axis=1))
+    return np.maximum(np.maximum(h0, h1), h2), np.minimum(np.minimum(h0, h1), h2)
+
+
+def _straddling(part, normal, heights, offsets, top, bottom):
+    """The triangles the planes cross, with each one's corners rolled so that the corner alone on
+    its side of the plane comes first (A): (face, plane index, whether A is the one under,
+    which corner A is, (A, B, C) relative to the plane's point d n, the crossings on AB and AC,
+    d n). None when no plane crosses the surface."""
     face, j = _crossings(bottom, top, offsets)
-    if len(face):
-        d = offsets[j]
-        s = face_h[face] - d[:, None]                          # signed heights of the 3 corners
-        under = s < 0
-        lone_under = under.sum(axis=1) == 1
-        # The corner on its own side of the plane comes first; rolling keeps the orientation.
-        odd = np.where(lone_under, np.argmax(under, axis=1), np.argmin(under, axis=1))
-        idx = (odd[:, None] + np.arange(3)) % 3
-        corners = vertices[np.take_along_axis(faces[face], idx, axis=1)]   # (k, 3, 3)
-        sc = np.take_along_axis(s, idx, axis=1)
-        o = d[:, None] * normal
-        A, B, C = (corners[:, i] - o for i in range(3))
-        p_ab = A + (sc[:, 0] / (sc[:, 0] - sc[:, 1]))[:, None] * (B - A)
-        p_ac = A + (sc[:, 0] / (sc[:, 0] - sc[:, 2]))[:, None] * (C - A)
-        clipped = np.where(lone_under, _det(A, p_ab, p_ac),
-                           _det(p_ab, B, C) + _det(p_ab, C, p_ac))
-        six_volume += np.bincount(j, clipped, minlength=len(offsets))
-        length = np.linalg.norm(p_ab - p_ac, axis=1)
-        seam = np.bincount(j, length * face_penalty[face], minlength=len(offsets))
-        edges = mesh.faces_unique_edges[face]     # edge i of a face joins its corners i, i+1
-        ab = np.take_along_axis(edges, odd[:, None], 1)[:, 0]
-        ac = np.take_along_axis(edges, ((odd + 2) % 3)[:, None], 1)[:, 0]
-        # Oriented counter-clockwise seen from +n (material on the left): from the crossing on
-        # AB to the one on AC where the odd corner A lies above the plane, back where below.
-        flip = lone_under[:, None]
-        segments = Seams(j, np.where(flip, p_ac, p_ab) + o, np.where(flip, p_ab, p_ac) + o,
-                         np.where(lone_under, ac, ab), np.where(lone_under, ab, ac))
-    return six_volume / 6.0, seam, segments
+    if not len(face):
+        return None
+    mesh = part.arrays()
+    d = offsets[j]
+    s = heights[mesh.faces[face]] - d[:, None]                # signed heights of the 3 corners
+    under = s < 0
+    lone_under = under.sum(axis=1) == 1
+    # The corner on its own side of the plane comes first; rolling keeps the orientation.
+    odd = np.where(lone_under, np.argmax(under, axis=1), np.argmin(under, axis=1))
+    idx = (odd[:, None] + np.arange(3)) % 3
+    corners = mesh.vertices[np.take_along_axis(mesh.faces[face], idx, axis=1)]   # (k, 3, 3)
+    sc = np.take_along_axis(s, idx, axis=1)
+    o = d[:, None] * normal
+    A, B, C = (corners[:, i] - o for i in range(3))
+    p_ab = A + (sc[:, 0] / (sc[:, 0] - sc[:, 1]))[:, None] * (B - A)
+    p_ac = A + (sc[:, 0] / (sc[:, 0] - sc[:, 2]))[:, None] * (C - A)
+    return face, j, lone_under, odd, (A, B, C), p_ab, p_ac, o
+
+
+def _seams_of(part, normal, crossing):
+    """The Seams of the crossings _straddling found."""
+    if crossing is None:
+        return Seams(np.empty(0, int), np.empty((0, 3)), np.empty((0, 3)), np.empty(0, int),
+                     np.empty(0, int))
+    face, j, lone_under, odd, _, p_ab, p_ac, o = crossing
+    edges = part.arrays().faces_unique_edges[face]   # edge i of a face joins corners i, i+1
+    ab = np.take_along_axis(edges, odd[:, None], 1)[:, 0]
+    ac = np.take_along_axis(edges, ((odd + 2) % 3)[:, None], 1)[:, 0]
+    # Oriented counter-clockwise seen from +n (material on the left): from the crossing on
+    # AB to the one on AC where the odd corner A lies above the plane, back where below.
+    flip = lone_under[:, None]
+    return Seams(j, np.where(flip, p_ac, p_ab) + o, np.where(flip, p_ab, p_ac) + o,
+                 np.where(lone_under, ac, ab), np.where(lone_under, ab, ac))
 
 
 def _half_extents(vertices, heights, offsets, frames, seams):
@@ -293,48 +319,78 @@ def section_shapes(seams, rows, normal):
     crossed edge ends one segment and starts the next), counter-clockwise rings bounding
     material and clockwise ones holes. Rings are added and taken away from the largest down,
     so where a self-intersecting mesh gives overlapping rings the section is their union."""
-    axes = plane_axes(normal)
+    rows = np.asarray(rows, int)
     order = np.argsort(seams.index, kind="stable")
-    bounds = np.searchsorted(seams.index[order], np.stack([rows, np.asarray(rows) + 1]))
-    shapes = []
-    for first_segment, last_segment in bounds.T:
-        keep = order[first_segment:last_segment]
-        shapes.append(_rings_to_shape(seams, keep, axes) if len(keep) else Polygon())
-    return shapes
-
-
-def _rings_to_shape(seams, keep, axes):
-    start_edge, end_edge = seams.start_edge[keep], seams.end_edge[keep]
-    order = np.argsort(start_edge, kind="stable")
-    position = np.minimum(np.searchsorted(start_edge[order], end_edge), len(keep) - 1)
-    following = order[position]
-    following[start_edge[following] != end_edge] = -1      # an open chain: a mesh defect
-    flat = seams.start[keep] @ axes.T
-    following = following.tolist()
-    seen = [False] * len(keep)
-    rings = []
-    for first in range(len(keep)):
-        ring, k = [], first
-        while k >= 0 and not seen[k]:
-            seen[k] = True
-            ring.append(k)
-            k = following[k]
-        if len(ring) >= 3:
-            rings.append(flat[ring])
-    if not rings:
-        return Polygon()
-    loops = shapely.linearrings(np.concatenate(rings),
-                                indices=np.repeat(np.arange(len(rings)), [len(r) for r in rings]))
+    bounds = np.searchsorted(seams.index[order], np.stack([rows, rows + 1]))
+    keep = np.concatenate([order[a:b] for a, b in bounds.T] + [np.empty(0, int)])
+    shapes = [Polygon() for _ in rows]
+    if not len(keep):
+        return shapes
+    # Each crossed edge is a key within its plane: the row's position, then the edge.
+    row_of = np.repeat(np.arange(len(rows)), bounds[1] - bounds[0])
+    edges = int(max(seams.start_edge.max(), seams.end_edge.max())) + 1
+    ring, rank = _chain(row_of * edges + seams.start_edge[keep],
+                        row_of * edges + seams.end_edge[keep])
+    ring_size = np.bincount(ring)
+    chained = np.lexsort((rank, ring))
+    chained = chained[ring_size[ring[chained]] >= 3]
+    if not len(chained):
+        return shapes
+    flat = seams.start[keep[chained]] @ plane_axes(normal).T
+    _, ring_index = np.unique(ring[chained], return_inverse=True)
+    loops = shapely.linearrings(flat, indices=ring_index)
+    loop_row = row_of[chained][np.r_[0, np.flatnonzero(np.diff(ring_index)) + 1]]
     material = shapely.is_ccw(loops)
     polygons = shapely.polygons(loops)
     for k in np.flatnonzero(~shapely.is_valid(polygons)):     # a ring touching itself
         polygons[k] = MultiPolygon(polygons_of(shapely.make_valid(polygons[k])))
-    if len(rings) == 1:
-        return polygons[0] if material[0] else Polygon()
-    shape = Polygon()
-    for k in np.argsort(-shapely.area(polygons), kind="stable"):
-        shape = shape.union(polygons[k]) if material[k] else shape.difference(polygons[k])
-    return shape
+    area = shapely.area(polygons)
+    for r in np.unique(loop_row):
+        mine = np.flatnonzero(loop_row == r)
+        if len(mine) == 1:
+            shapes[r] = polygons[mine[0]] if material[mine[0]] else Polygon()
+            continue
+        shape = Polygon()
+        for k in mine[np.argsort(-area[mine], kind="stable")]:
+            shape = shape.union(polygons[k]) if material[k] else shape.difference(polygons[k])
+        shapes[r] = shape
+    return shapes
+
+
+def _chain(start_key, end_key):
+    """Rings of segments, each followed by the one starting where it ends: (ring (k,), the
+    segment's place along its ring (k,)). A chain left open by a mesh defect is a ring from
+    its head to where it cannot go on, or meets a segment already taken."""
+    k = len(start_key)
+    order = np.argsort(start_key, kind="stable")
+    position = np.minimum(np.searchsorted(start_key[order], end_key), k - 1)
+    following = order[position]
+    following[start_key[following] != end_key] = -1
+    if (following >= 0).all() and (np.bincount(following, minlength=k) == 1).all():
+        # A permutation (a closed mesh): each cycle is labelled by its lowest segment and cut
+        # open before it; the places along it come by pointer jumping (log of a ring's length).
+        ring, step = np.arange(k), following
+        while (ring[following] != ring).any():
+            ring, step = np.minimum(ring, ring[step]), step[step]
+        last = following == ring
+        step = np.where(last, np.arange(k), following)
+        to_end = (~last).astype(int)
+        while (step[step] != step).any():
+            to_end = to_end + to_end[step]
+            step = step[step]
+        return ring, -to_end
+    # A defect: walked one by one, from the heads of the open chains first, so that each
+    # is one ring (closed by its first and last points), then around what is left.
+    led = np.zeros(k, bool)
+    led[following[following >= 0]] = True
+    following = following.tolist()
+    ring, rank = np.full(k, -1), np.zeros(k, int)
+    for first in np.concatenate([np.flatnonzero(~led), np.flatnonzero(led)]).tolist():
+        j, place = first, 0
+        while j >= 0 and ring[j] < 0:
+            ring[j], rank[j], place = first, place, place + 1
+            j = following[j]
+    return ring, rank
 
 
 class Surface:
@@ -365,9 +421,7 @@ def section_region(part, normal, offset):
     mesh = part.arrays()
     normal = np.asarray(normal, float)
     gap = SECTION_GAP * max(float(np.linalg.norm(np.ptp(mesh.vertices, axis=0))), 1.0)
-    _, _, seams = _volumes_and_seams(part, normal, mesh.vertices @ normal,
-                                     np.array([offset - gap, offset + gap]),
-                                     np.zeros(len(mesh.faces)))
+    seams = _seams(part, normal, mesh.vertices @ normal, np.array([offset - gap, offset + gap]))
     return section_shape(seams, 0, normal).intersection(section_shape(seams, 1, normal))
 
 
@@ -482,6 +536,16 @@ def _sections(part, normal, offsets, segments, settings):
                     missed.astype(int) + narrow, [w or [] for w in walls])
 
 
+def thin_shell(part, settings):
+    """Whether the part is a shell too thin for pegs on average: its mean thickness (2 × volume
+    / surface area) is under a peg's radius and wall. Only there are sections taken from the
+    exact shape (_thin_planes): elsewhere few planes are thin everywhere, and their near-equal
+    exact costs made the search measure 2.5× more candidates (corpus trimesh_base_interface,
+    mean thickness 4.6 mm: 12,275 against 4,444 in three steps)."""
+    surface = 0.5 * float(np.linalg.norm(_triangle_terms(part)[1], axis=1).sum())
+    return 2 * part.volume < (settings.connector_radius + settings.min_wall) * surface
+
+
 def _thin_planes(part, normal, offsets, segments, settings, needed):
     """The planes whose section is exactly known to hold no peg: every component's inscribed
     radius is under ``needed`` (a peg site needs that much material around it in the plane,
@@ -496,12 +560,7 @@ def _thin_planes(part, normal, offsets, segments, settings, needed):
     walls, narrow = [None] * m, np.zeros(m, int)
     if not settings.needs_connector or settings.stress is not None:
         return walls, narrow
-    # Only on a shell, whose mean thickness (2 × volume / surface area) is under ``needed``:
-    # elsewhere few planes are thin everywhere, and their near-equal exact costs made the
-    # search measure 2.5× more candidates (corpus trimesh_base_interface, mean thickness
-    # 4.6 mm: 12,275 against 4,444 in three steps).
-    surface = 0.5 * float(np.linalg.norm(_triangle_terms(part)[1], axis=1).sum())
-    if 2 * part.volume > needed * surface:
+    if not thin_shell(part, settings):
         return walls, narrow
     heights = part.arrays().vertices @ normal
     ordered = np.sort(heights)
@@ -516,27 +575,28 @@ def _thin_planes(part, normal, offsets, segments, settings, needed):
     perimeter = np.bincount(segments.index, np.linalg.norm(end - start, axis=1), minlength=m)
     rows = np.flatnonzero((near[1] == near[0]) & (area < needed * perimeter) & (perimeter > 0))
     polygons = [polygons_of(shape) for shape in section_shapes(segments, rows, normal)]
+    sizes = [len(row) for row in polygons]
     every = [p for row in polygons for p in row]
     if not every:
         return walls, narrow
+    peg_free = np.split(narrower_than(every, 2 * needed), np.cumsum(sizes)[:-1])
+    rows_free = [k for k, (row, free) in enumerate(zip(polygons, peg_free)) if row and free.all()]
+    if not rows_free:
+        return walls, narrow
     # A key needs the wall to run on behind the cut, as far as its groove reaches, on both
     # sides: a plane slanting across a thin wall meets a wider strip than the wall is thick.
-    behind = [section_shapes(_volumes_and_seams(part, normal, heights, offsets[rows] + t,
-                                                np.zeros(len(part.arrays().faces)))[2],
-                             np.arange(len(rows)), normal)
+    behind = [section_shapes(_seams(part, normal, heights, offsets[rows[rows_free]] + t),
+                             np.arange(len(rows_free)), normal)
               for t in (-settings.key_depth, settings.key_depth)]
-    owner = np.repeat(np.arange(len(rows)), [len(row) for row in polygons])
-    keyable = shapely.intersection(shapely.intersection(every, np.take(behind[0], owner)),
+    owner = np.repeat(np.arange(len(rows_free)), [sizes[k] for k in rows_free])
+    mine = [p for k in rows_free for p in polygons[k]]
+    keyable = shapely.intersection(shapely.intersection(mine, np.take(behind[0], owner)),
                                    np.take(behind[1], owner))
-    peg_free = narrower_than(every, 2 * needed)
-    sliver = narrower_than(keyable, settings.sliver_width)
-    first = 0
-    for j, row in zip(rows, polygons):
-        last = first + len(row)
-        if row and peg_free[first:last].all():
-            walls[j] = [p for p, s in zip(row, sliver[first:last]) if not s]
-            narrow[j] = int(sliver[first:last].sum())
-        first = last
+    sliver = np.split(narrower_than(keyable, settings.sliver_width),
+                      np.cumsum([sizes[k] for k in rows_free])[:-1])
+    for k, thin in zip(rows_free, sliver):
+        walls[rows[k]] = [p for p, s in zip(polygons[k], thin) if not s]
+        narrow[rows[k]] = int(thin.sum())
     return walls, narrow
 
 

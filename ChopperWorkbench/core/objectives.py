@@ -207,6 +207,12 @@ class Connector(Objective):
         # Earlier components on the part's boundary: thinned and split by the new plane.
         slivers = np.full(b.m, outside[3])
         for record in b.tree.state.records_on(b.tree.parts[b.target]):
+            if sections is None and not len(record.points):
+                # A wall known by its shape alone stays at least one unsited piece or sliver
+                # (a sliver costs more): without this the bound ignores every wall so far, and
+                # on a thin shell the search measured 4× more candidates (vase: 7,692 / 1,803).
+                unsited += 1
+                continue
             if sections is None:
                 for side_ratio in _split_ratio_bounds(record, normal, offsets, clear):
                     add(every_row, side_ratio)
