@@ -307,6 +307,9 @@ def plane_axes(normal):
     return np.array([u, v])
 
 
+EMPTY = Polygon()      # shapely geometries are immutable: one empty region serves everywhere
+
+
 def section_shape(seams, row, normal):
     """The exact cross-section of plane ``row`` of a batch as a shapely geometry in the plane's
     (u, v) = plane_axes(normal) coordinates (section_shapes, for one plane)."""
@@ -323,9 +326,9 @@ def section_shapes(seams, rows, normal):
     order = np.argsort(seams.index, kind="stable")
     bounds = np.searchsorted(seams.index[order], np.stack([rows, rows + 1]))
     keep = np.concatenate([order[a:b] for a, b in bounds.T] + [np.empty(0, int)])
-    shapes = [Polygon() for _ in rows]
+    shapes = np.full(len(rows), EMPTY, dtype=object)
     if not len(keep):
-        return shapes
+        return list(shapes)
     # Each crossed edge is a key within its plane: the row's position, then the edge.
     row_of = np.repeat(np.arange(len(rows)), bounds[1] - bounds[0])
     edges = int(max(seams.start_edge.max(), seams.end_edge.max())) + 1
@@ -335,7 +338,7 @@ def section_shapes(seams, rows, normal):
     chained = np.lexsort((rank, ring))
     chained = chained[ring_size[ring[chained]] >= 3]
     if not len(chained):
-        return shapes
+        return list(shapes)
     flat = seams.start[keep[chained]] @ plane_axes(normal).T
     _, ring_index = np.unique(ring[chained], return_inverse=True)
     loops = shapely.linearrings(flat, indices=ring_index)
@@ -344,17 +347,20 @@ def section_shapes(seams, rows, normal):
     polygons = shapely.polygons(loops)
     for k in np.flatnonzero(~shapely.is_valid(polygons)):     # a ring touching itself
         polygons[k] = MultiPolygon(polygons_of(shapely.make_valid(polygons[k])))
-    area = shapely.area(polygons)
-    for r in np.unique(loop_row):
-        mine = np.flatnonzero(loop_row == r)
-        if len(mine) == 1:
-            shapes[r] = polygons[mine[0]] if material[mine[0]] else Polygon()
+    # Every plane's rings at once, the largest of each first, then the next largest, …
+    order = np.lexsort((-shapely.area(polygons), loop_row))
+    row_start = np.searchsorted(loop_row[order], loop_row[order], side="left")
+    place = np.arange(len(order)) - row_start
+    for k in range(int(place.max()) + 1):
+        ring_k = order[place == k]
+        into = loop_row[ring_k]
+        add = material[ring_k]
+        if k == 0:
+            shapes[into] = np.where(add, polygons[ring_k], EMPTY)
             continue
-        shape = Polygon()
-        for k in mine[np.argsort(-area[mine], kind="stable")]:
-            shape = shape.union(polygons[k]) if material[k] else shape.difference(polygons[k])
-        shapes[r] = shape
-    return shapes
+        shapes[into[add]] = shapely.union(shapes[into[add]], polygons[ring_k[add]])
+        shapes[into[~add]] = shapely.difference(shapes[into[~add]], polygons[ring_k[~add]])
+    return list(shapes)
 
 
 def _chain(start_key, end_key):
@@ -453,7 +459,7 @@ def clip_region(region, steps, normal, offset, extent):
         norm = math.hypot(a, b)
         if norm < 1e-9:                              # a parallel plane: all or nothing
             if c < 0:
-                return Polygon()
+                return EMPTY
             continue
         a, b, c = a / norm, b / norm, c / norm
         foot = np.array([-a * c, -b * c])            # the line's point nearest the origin
@@ -490,7 +496,11 @@ def _sections(part, normal, offsets, segments, settings):
     axes = plane_axes(normal)
     m = len(offsets)
     walls, narrow = _thin_planes(part, normal, offsets, segments, settings, needed)
-    thin = np.array([w is not None for w in walls], bool)
+    # The grid samples the other planes only (on a shell, labelling a grid of every plane was
+    # a fifth of the cost of measuring).
+    rows = np.flatnonzero([w is None for w in walls])
+    missed = np.zeros(m, int)
+    walls = [w or [] for w in walls]
     flat = part.arrays().vertices @ axes.T
     low, high = flat.min(axis=0), flat.max(axis=0)
     width = float(np.max(high - low))
@@ -498,18 +508,25 @@ def _sections(part, normal, offsets, segments, settings):
     spacing = (min(width / settings.grid_size, np.sqrt(2) * needed) if settings.needs_connector
                else width / (settings.grid_size / 2))
     spacing = max(spacing, 0.5 * field.pitch, 1e-3)
+    if not len(rows):
+        return Sections(np.empty((0, 3)), np.empty(0, int), np.empty(0, int),
+                        np.empty(0, bool), spacing ** 2, narrow, walls)
+    local = np.full(m, -1)
+    local[rows] = np.arange(len(rows))
+    sampled = local[segments.index] >= 0
+    seams = Seams(local[segments.index[sampled]], segments.start[sampled],
+                  segments.end[sampled], segments.start_edge[sampled], segments.end_edge[sampled])
     nu, nv = (np.floor((high - low) / spacing).astype(int) + 1)
     u = low[0] + spacing * (np.arange(nu) + 0.5 * ((high[0] - low[0]) / spacing - nu + 1))
     v = low[1] + spacing * (np.arange(nv) + 0.5 * ((high[1] - low[1]) / spacing - nv + 1))
     # Only grid points within each section's own box are looked up in the distance field.
-    ends = np.vstack([segments.start, segments.end]) @ axes.T
-    which = np.concatenate([segments.index, segments.index])
-    box_lo, box_hi = _group_extrema(which, ends, m)
-    in_u = (u[None, :] >= box_lo[:, :1]) & (u[None, :] <= box_hi[:, :1]) & ~thin[:, None]
-    in_v = (v[None, :] >= box_lo[:, 1:]) & (v[None, :] <= box_hi[:, 1:])      # (m, nv)
-    candidate = in_u[:, :, None] & in_v[:, None, :]                           # (m, nu, nv)
+    ends = np.vstack([seams.start, seams.end]) @ axes.T
+    box_lo, box_hi = _group_extrema(np.concatenate([seams.index, seams.index]), ends, len(rows))
+    in_u = (u[None, :] >= box_lo[:, :1]) & (u[None, :] <= box_hi[:, :1])      # (rows, nu)
+    in_v = (v[None, :] >= box_lo[:, 1:]) & (v[None, :] <= box_hi[:, 1:])      # (rows, nv)
+    candidate = in_u[:, :, None] & in_v[:, None, :]                           # (rows, nu, nv)
     j, iu, iv = np.nonzero(candidate)
-    points = offsets[j, None] * normal + u[iu, None] * axes[0] + v[iv, None] * axes[1]
+    points = offsets[rows[j], None] * normal + u[iu, None] * axes[0] + v[iv, None] * axes[1]
     depth = part_depth(part, field, points)
     inside_grid = np.zeros(candidate.shape, bool)
     inside_grid[j, iu, iv] = depth > 0
@@ -517,13 +534,10 @@ def _sections(part, normal, offsets, segments, settings):
     structure = np.zeros((3, 3, 3), bool)
     structure[1] = ndimage.generate_binary_structure(2, 2)
     if settings.needs_connector:
-        sampled = ~thin[segments.index]
-        labels, missed = _components(
-            Seams(segments.index[sampled], segments.start[sampled], segments.end[sampled],
-                  segments.start_edge[sampled], segments.end_edge[sampled]),
-            inside_grid, axes, u[0], v[0], spacing, structure)
+        labels, missed[rows] = _components(seams, inside_grid, axes, u[0], v[0], spacing,
+                                           structure)
     else:
-        labels, missed = ndimage.label(inside_grid, structure=structure)[0], np.zeros(m, bool)
+        labels = ndimage.label(inside_grid, structure=structure)[0]
     inside = depth > 0
     j, iu, iv, points, depth = j[inside], iu[inside], iv[inside], points[inside], depth[inside]
     # One pitch of margin: the field may overstate depth by about that much, and the connector
@@ -532,8 +546,8 @@ def _sections(part, normal, offsets, segments, settings):
     for t in (-0.5 * length, 0.5 * length):
         if fits.any():
             fits[fits] = part_depth(part, field, points[fits] + t * normal) - field.pitch >= needed
-    return Sections(points, j, labels[j, iu, iv], fits, spacing ** 2,
-                    missed.astype(int) + narrow, [w or [] for w in walls])
+    return Sections(points, rows[j], labels[j, iu, iv], fits, spacing ** 2, missed + narrow,
+                    walls)
 
 
 def thin_shell(part, settings):
