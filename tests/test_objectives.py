@@ -397,13 +397,9 @@ def test_a_section_is_exact_where_a_plane_meets_faces_vertices_and_holes():
                 (volume[1] - volume[0]) / (2 * e), rel=1e-4, abs=1e-3)
 
 
-@pytest.mark.parametrize("wall, keyed", [(3.0, True), (1.5, False)])
-def test_a_plane_across_thin_walls_is_measured_from_its_exact_section(wall, keyed):
-    """A square tube: every plane across it meets a ring too thin for any peg. Such planes are
-    not sampled (on a shell the grid is most of the search's cost and misses the walls): the
-    ring is a wall keys will join (3 mm) or, under the thinnest key's 2.2 mm, a section too
-    thin for any joint (1.5 mm), costed from the exact section alone, in the batch and in the
-    tree."""
+def _tube_across(wall):
+    """A 300 mm square tube, 100 mm across, with walls ``wall`` thick, searched with keys for
+    the walls too thin for pegs: (problem, the one-part tree, the batch of planes along it)."""
     from ChopperWorkbench.core import search as search_module
     from ChopperWorkbench.core.candidates import evaluate_normal
     from ChopperWorkbench.core.part import Part
@@ -416,9 +412,19 @@ def test_a_plane_across_thin_walls_is_measured_from_its_exact_section(wall, keye
                               connector_radius=2.2, connector_length=4.6, min_wall=1.2,
                               connectors_required=False, thin_wall_joints=True)
     problem = Problem(mesh, settings)
-    root = Part.from_mesh(mesh, problem)
-    tree = search_module.Tree({0: root}, [0], [])
-    batch = evaluate_normal(root, np.array([1.0, 0.0, 0.0]), problem)
+    tree = search_module.Tree({0: Part.from_mesh(mesh, problem)}, [0], [])
+    return problem, tree, evaluate_normal(tree.parts[0], np.array([1.0, 0.0, 0.0]), problem)
+
+
+@pytest.mark.parametrize("wall, keyed", [(3.0, True), (1.5, False)])
+def test_a_plane_across_thin_walls_is_measured_from_its_exact_section(wall, keyed):
+    """A square tube: every plane across it meets a ring too thin for any peg. Such planes are
+    not sampled (on a shell the grid is most of the search's cost and misses the walls): the
+    ring is a wall keys will join (3 mm) or, under the thinnest key's 2.2 mm, a section too
+    thin for any joint (1.5 mm), costed from the exact section alone, in the batch and in the
+    tree."""
+    from ChopperWorkbench.core import search as search_module
+    problem, tree, batch = _tube_across(wall)
     sections = batch.sections
     assert len(sections.points) == 0                      # no plane was sampled
     ring = 100 ** 2 - (100 - 2 * wall) ** 2
@@ -442,18 +448,7 @@ def test_the_search_bound_counts_the_walls_of_earlier_cuts_and_stays_below_the_e
     sections then measure, where the next cut may split the wall or leave it whole."""
     from ChopperWorkbench.core import search as search_module
     from ChopperWorkbench.core.candidates import evaluate_normal
-    from ChopperWorkbench.core.part import Part
-    from ChopperWorkbench.core.problem import Problem
-    mesh = closed(trimesh.boolean.difference([box((300, 100, 100)), box((320, 94, 94))],
-                                             engine="manifold"))
-    settings = SearchSettings(printer=PRINTER, beam_width=2, plane_spacing=5,
-                              weights={**OFF, "part": 1.0, "connector": 1.0},
-                              connector_radius=2.2, connector_length=4.6, min_wall=1.2,
-                              connectors_required=False, thin_wall_joints=True)
-    problem = Problem(mesh, settings)
-    root = Part.from_mesh(mesh, problem)
-    tree = search_module.Tree({0: root}, [0], [])
-    batch = evaluate_normal(root, np.array([1.0, 0.0, 0.0]), problem)
+    problem, tree, batch = _tube_across(3.0)
     child = search_module._cut(tree, 0, batch, int(np.argmin(np.abs(batch.offsets))), problem)
     keyed = objectives.KEYED_CONNECTOR_PARTS / problem.theta0
     for target in child.leaves:
