@@ -7,7 +7,7 @@ SYSTEM_PYTHON ?= /usr/bin/python3
 VENV := .venv
 STAMP := $(VENV)/.installed
 
-.PHONY: setup system demo test test-freecad1 bench bench-connectors bench-limits corpus fuzz clean
+.PHONY: setup system demo test test-freecad1 bench bench-connectors bench-limits bench-shells corpus fuzz clean
 
 setup: system $(STAMP)
 
@@ -51,6 +51,11 @@ bench-connectors: setup
 # Time and peak memory (all processes) for a 278,656-triangle mesh and a 996-face STEP solid.
 bench-limits: setup
 	$(VENV)/bin/python bench/limits.py --out bench
+
+# Thin-walled hollow CAD parts made with FreeCAD (vase, domes, enclosure, tube, open box), each
+# chopped at default settings and checked by tools/verify.py (bench/shells.md).
+bench-shells: setup
+	$(VENV)/bin/python bench/shells.py --out bench
 
 # Every corpus case with default settings, each output checked by tools/verify.py
 # (bench/corpus.md: case, pieces, connectors, glued sections, verdict, time, peak memory).
