@@ -279,6 +279,23 @@ def test_a_sphere_patch_cut_by_planes_is_measured_by_its_real_extent(App):
     assert np.all(high - low <= true + 0.6)           # and a tight one (2 × 0.25 mm chord)
 
 
+def test_a_solid_of_planes_and_lines_is_searched_without_a_chord_margin(App):
+    """A tessellation of a solid with only planar faces and straight edges is the solid: the
+    search's mesh then carries no chord error, and the printer and the joints keep all their
+    room (a 1.7 mm wall lost 0.3 mm to that margin, and with it the keys it had room for).
+    A hole makes the solid curved: the margin is the tessellation's deflection again."""
+    import Part
+    from ChopperWorkbench.cad import document, shapes
+    V = App.Vector
+    box = Part.makeBox(520, 410, 330).cut(Part.makeBox(516.6, 406.6, 330, V(1.7, 1.7, 1.7)))
+    mesh, error, _ = document.search_mesh(box)
+    assert not shapes.has_curves(box) and error == 0.0
+    assert np.ptp(mesh.vertices, axis=0) == pytest.approx((520, 410, 330), abs=1e-9)
+    drilled = box.cut(Part.makeCylinder(5, 10, V(100, 100, -1)))
+    assert shapes.has_curves(drilled)
+    assert document.search_mesh(drilled)[1] == shapes.search_deflection(drilled) > 0
+
+
 def test_precise_volume_of_a_perforated_plate_anywhere(App):
     """Planar faces are integrated exactly and only curved ones meshed (meshing a plate with
     990 holes whole took minutes and 6 GB), about the shape's centre: the same volume for the

@@ -9,7 +9,7 @@ import pytest
 import trimesh
 
 from ChopperWorkbench.core import obb
-from ChopperWorkbench.core.candidates import evaluate_normal, offsets_along
+from ChopperWorkbench.core.candidates import candidate_offsets, evaluate_normal, offsets_along
 from ChopperWorkbench.core.normals import uniform_normals
 from ChopperWorkbench.core.part import Part, cut_mesh, prepare_mesh
 from ChopperWorkbench.core.plan import ABOVE, BELOW, Plan
@@ -77,6 +77,33 @@ def test_offsets_are_evenly_spaced_strictly_inside_the_part():
     assert np.allclose(np.diff(d), 5.0)
     assert d.min() > 0 and d.max() < 23
     assert d.min() - 0 == pytest.approx(23 - d.max())
+
+
+def test_offsets_include_the_cuts_that_leave_whole_printer_sizes():
+    """Beside the grid, the planes a whole number of printer sizes (less FIT_SPARE) from either
+    end: a 395 mm part on a 200 mm printer has a cut leaving two pieces that fit, which no
+    offset of the 5 mm grid gives (195 leaves 200 above, 200 leaves 200 below: 4.8 mm wide)."""
+    from ChopperWorkbench.core.candidates import FIT_SPARE
+    heights = np.array([0.0, 395.0])
+    grid = offsets_along(heights, 5.0)
+    assert not ((grid > 195.0) & (grid < 200.0)).any()
+    d = candidate_offsets(heights, 5.0, (200.0, 200.0, 150.0))
+    assert np.all(np.diff(d) > 0) and d.min() > 0 and d.max() < 395
+    assert set(grid) <= set(d)
+    reach = {200.0 * (1 - FIT_SPARE), 150.0 * (1 - FIT_SPARE)}
+    for size in reach:
+        assert np.isclose(d, size).any() and np.isclose(d, 395 - size).any()
+    assert np.isclose(d, 2 * 150.0 * (1 - FIT_SPARE)).any()
+    assert len(d) == len(grid) + 6          # 200 and 150 from each end, and 300 from each end
+    two = d[(d > 395 - 200) & (d < 200)]
+    assert len(two) == 2
+
+
+def test_a_bar_just_under_two_printer_lengths_chops_in_two():
+    """395 mm on a 200 mm printer: two pieces (on the 5 mm grid alone the search had to make 3)."""
+    bar = closed(trimesh.creation.box((395, 40, 40)))
+    plan = search(bar, SearchSettings(printer=(200, 200, 200), beam_width=2, weights=BASIC))
+    assert len(plan.leaves) == 2
 
 
 def test_a_part_that_fits_needs_no_cut():

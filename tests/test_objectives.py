@@ -464,6 +464,67 @@ def test_the_search_bound_counts_the_walls_of_earlier_cuts_and_stays_below_the_e
             assert (bound["connector"] <= exact["connector"] * (1 + 1e-12)).all()
 
 
+def test_a_measured_candidate_scores_the_section_objectives_again_and_keeps_the_rest():
+    """The search scores a measured candidate as the bound's settled part (the objectives that
+    read no sections) plus the section objectives on its measured batch: that is its full
+    exact score, on planes through a thick slab, a thin fin and both."""
+    from ChopperWorkbench.core import search as search_module
+    from ChopperWorkbench.core.candidates import evaluate_normal
+    from ChopperWorkbench.core.part import Part
+    from ChopperWorkbench.core.problem import Problem
+    mesh = union(box((190, 50, 40)), box((60, 3, 30), (120, 0, 0)))
+    settings = SearchSettings(printer=PRINTER, beam_width=2, plane_spacing=5,
+                              weights=dict(objectives.DEFAULT_WEIGHTS), connector_radius=2.2,
+                              connector_length=4.6, min_wall=1.2, connectors_required=False,
+                              thin_wall_joints=True)
+    problem = Problem(mesh, settings)
+    assert {o.name for o in problem.objectives} >= {"symmetry", "seam", "connector", "util"}
+    tree = search_module.Tree({0: Part.from_mesh(mesh, problem)}, [0], [])
+    reading = [o for o in problem.objectives if o.uses_sections]
+    compared = 0
+    for normal in (np.array([1.0, 0, 0]), np.array([1.0, 0.3, 0.2]) / np.linalg.norm([1, .3, .2])):
+        bound, _, settled = search_module.score_batch(
+            problem, tree, 0, evaluate_normal(tree.parts[0], normal, problem, sections=False))
+        measured = evaluate_normal(tree.parts[0], normal, problem)
+        exact, _, settled_exact = search_module.score_batch(problem, tree, 0, measured)
+        again, _, _ = search_module.score_batch(problem, tree, 0, measured, reading)
+        alive = np.isfinite(exact)
+        assert alive.sum() > 5 and (bound[alive] <= exact[alive] + 1e-12).all()
+        assert settled[alive] == pytest.approx(settled_exact[alive], rel=1e-12)
+        assert settled[alive] + again[alive] == pytest.approx(exact[alive], rel=1e-12)
+        compared += alive.sum()
+    assert compared > 20
+
+
+def test_a_cut_that_leaves_a_part_as_many_printer_boxes_keeps_its_seam_estimate():
+    """ε̂ (eq. 8): a part made smaller in Θ by a cut expects its future cuts to cost that cut's
+    ε; a part the cut only shaved keeps its parent's estimate (the input's: its middle planes'
+    ε), so shaving a corner makes no future cut cheaper. The batch's seam term and the grown
+    tree's agree."""
+    from ChopperWorkbench.core import search as search_module
+    from ChopperWorkbench.core.candidates import evaluate_normal, middle_seam
+    from ChopperWorkbench.core.part import Part
+    from ChopperWorkbench.core.problem import Problem
+    mesh = box((590, 60, 60))                      # Θ 3 on a 200 mm printer
+    problem = Problem(mesh, SearchSettings(printer=PRINTER, plane_spacing=5,
+                                           weights={**OFF, "part": 1.0, "seam": 0.1}))
+    root = Part.from_mesh(mesh, problem)
+    root.seam_estimate = middle_seam(root, problem)
+    assert root.seam_estimate > 0
+    tree = search_module.Tree({0: root}, [0], [])
+    batch = evaluate_normal(root, np.array([1.0, 0, 0]), problem)
+    _, values = objectives.score_batch(problem, tree, 0, batch,
+                                       search_module._candidates(tree, 0, batch))
+    for d, estimate in ((-290.0, root.seam_estimate), (-90.0, None)):
+        j = int(np.argmin(np.abs(batch.offsets - d)))
+        child = search_module._cut(tree, 0, batch, j, problem)
+        above = child.parts[child.cuts[-1].above]
+        assert above.theta == (3 if estimate is not None else 2)
+        assert above.seam_estimate == pytest.approx(
+            estimate if estimate is not None else batch.seam[j] / problem.d0)
+        assert child.scores["seam"] == pytest.approx(values["seam"][j])
+
+
 def test_section_rings_chain_the_same_in_a_closed_mesh_and_around_a_defect():
     """candidates._chain: segments keyed by the edges they start and end on form rings, each in
     order; where a defect leaves a chain open, the chain is still one ring, in order."""

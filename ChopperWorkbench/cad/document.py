@@ -61,12 +61,13 @@ def plan_for(shape, settings, progress=None, should_stop=None, avoid=(), prefer=
 
 
 def search_mesh(shape):
-    """(closed mesh, chord deflection mm, (m,) B-rep face index of each triangle) of a solid."""
+    """(closed mesh, its distance from the solid at most (mm), (m,) B-rep face index of each
+    triangle) of a solid."""
     deflection = shapes.search_deflection(shape)
     vertices, faces, face_of = shapes.tessellate_faces(shape, deflection)
     mesh = prepare_mesh(vertices, faces)
     assert len(mesh.faces) == len(faces), "merging vertices must keep the triangles in order"
-    return mesh, deflection, face_of
+    return mesh, deflection if shapes.has_curves(shape) else 0.0, face_of
 
 
 def plan_for_mesh(mesh, settings, progress=None, should_stop=None):

@@ -38,6 +38,15 @@ def search_deflection(shape):
     return float(np.clip(diagonal * 2e-4, 0.01, 0.25))
 
 
+def has_curves(shape):
+    """Whether any face or edge of the shape is curved. Without, a tessellation is the shape
+    itself (its triangles lie on the planar faces and its vertices are the shape's): the
+    search's mesh then needs no margin for chord error (a 1.7 mm wall of a box lost 0.3 mm of
+    it to that margin, and with it the keys it had room for)."""
+    return not (all(isinstance(face.Surface, Part.Plane) for face in shape.Faces)
+                and all(isinstance(edge.Curve, Part.Line) for edge in shape.Edges))
+
+
 def tessellate(shape, deflection, angular=0.35):
     """Triangle mesh of the shape (closed for a solid; faces keep their orientation):
     (vertices (n, 3) mm, faces (m, 3) int). Meshes a copy: OCC would otherwise store the

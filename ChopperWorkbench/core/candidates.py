@@ -95,6 +95,30 @@ def offsets_along(heights, spacing):
     return start + spacing * np.arange(count)
 
 
+# A piece cut to a whole number of printer sizes keeps this fraction of a size to spare.
+FIT_SPARE = 1e-3
+
+
+def candidate_offsets(heights, spacing, sizes):
+    """The offsets tried along a normal: every ``spacing`` mm (offsets_along), and the planes
+    that leave a whole number of printer ``sizes`` (mm), less FIT_SPARE, on either side. On the
+    grid alone, a part 395 mm long on a 200 mm printer has no cut into two pieces that fit: it
+    needs one in a window 4.8 mm wide, and the search shaved it piece by piece instead."""
+    uniform = offsets_along(heights, spacing)
+    low, high = float(heights.min()), float(heights.max())
+    fitting = [uniform]
+    for size in np.unique(np.asarray(sizes, float)):
+        reach = size * (1.0 - FIT_SPARE)
+        whole = reach * np.arange(1, int((high - low) // reach) + 1)
+        fitting += [low + whole, high - whole]
+    offsets = np.sort(np.concatenate(fitting))
+    offsets = offsets[(offsets > low) & (offsets < high)]
+    if not len(offsets):
+        return uniform
+    distinct = np.r_[True, np.diff(offsets) > 1e-9 * max(high - low, 1.0)]
+    return offsets[distinct]
+
+
 def _crossings(lo, hi, offsets):
     """Pairs (element, offset index) with lo[element] < offsets[j] <= hi[element]; offsets
     sorted. A point exactly on a plane counts as above it, everywhere in this module, so a plane
@@ -180,6 +204,20 @@ def _volumes_and_seams(part, normal, heights, offsets, face_penalty):
     length = np.linalg.norm(p_ab - p_ac, axis=1)
     seam = np.bincount(j, length * face_penalty[face], minlength=m)
     return six_volume / 6.0, seam, _seams_of(part, normal, crossing)
+
+
+def middle_seam(part, settings):
+    """ε (eq. 7) of the planes through the middle of the part's box, across each of its axes,
+    averaged: what a cut of the part is expected to cost before any was made (ε̂ of the
+    input, objectives.seam_estimate)."""
+    vertices = part.arrays().vertices
+    costs = []
+    for axis in part.frame:
+        heights = vertices @ axis
+        middle = np.array([0.5 * (heights.min() + heights.max())])
+        costs.append(_volumes_and_seams(part, axis, heights, middle,
+                                        part.seam_penalty(settings))[1][0])
+    return float(np.mean(costs)) / settings.d0
 
 
 def _seams(part, normal, heights, offsets):
@@ -692,7 +730,7 @@ def evaluate_normal(part, normal, settings, sections=True):
     vertices = mesh.vertices
     normal = np.asarray(normal, float)
     heights = vertices @ normal
-    offsets = offsets_along(heights, settings.plane_spacing)
+    offsets = candidate_offsets(heights, settings.plane_spacing, settings.printer)
     if len(offsets) == 0:
         return None
     below, seam, segments = _volumes_and_seams(part, normal, heights, offsets,

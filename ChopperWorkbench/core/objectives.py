@@ -131,15 +131,29 @@ class Seam(Objective):
     def batch(self, problem, b):
         tree = b.tree
         epsilon = b.cuts.seam[b.rows] / problem.d0
-        others = sum((tree.parts[i].theta - 1) * tree.parts[i].last_seam
+        others = sum((tree.parts[i].theta - 1) * tree.parts[i].seam_estimate
                      for i in tree.leaves if i != b.target)
         theta = b.leaves.theta[b.rows]
-        children = (theta[:, -2] - 1 + theta[:, -1] - 1) * epsilon
+        parent = tree.parts[b.target]
+        children = sum((theta[:, k] - 1) * seam_estimate(theta[:, k], parent, epsilon)
+                       for k in (-2, -1))
         return (tree.state.seam_sum + epsilon + others + children) / problem.theta0
 
     def tree(self, problem, tree):
-        future = sum((tree.parts[i].theta - 1) * tree.parts[i].last_seam for i in tree.leaves)
+        future = sum((tree.parts[i].theta - 1) * tree.parts[i].seam_estimate
+                     for i in tree.leaves)
         return (tree.state.seam_sum + future) / problem.theta0
+
+
+def seam_estimate(theta, parent, epsilon):
+    """ε̂ of eq. 8 for a part of Θ ``theta`` cut from ``parent`` by a cut of seam cost
+    ``epsilon``: the paper takes the most recent seam on the part. That seam says how big the
+    part's cuts are only when the cut made the part smaller in Θ; a cut that shaves a corner
+    off leaves as many cuts to make, each as big as before, so the part keeps its parent's
+    estimate. (With the most recent seam, shaving a tiny corner made every future cut of a big
+    part look free: on a thin-walled box, where utilization cannot object, the search spent its
+    first steps cutting off 40 mm³ corners.)"""
+    return np.where(theta < parent.theta, epsilon, parent.seam_estimate)
 
 
 class Symmetry(Objective):
@@ -339,15 +353,15 @@ ALL_OBJECTIVES = (PartCount(), Utilization(), Fragility(), Connector(), Seam(), 
                   Structure())
 
 
-def score_batch(problem, tree, target, cuts, leaves):
-    """Total and per-objective scores of the m candidates of one batch. Returns
-    (total (m,), {name: (m,)}); rejected candidates have total +inf and NaN in the objectives
-    that were skipped for them."""
+def score_batch(problem, tree, target, cuts, leaves, chosen=None):
+    """Total and per-objective scores of the m candidates of one batch, over the objectives
+    ``chosen`` (default: all the problem's). Returns (total (m,), {name: (m,)}); rejected
+    candidates have total +inf and NaN in the objectives that were skipped for them."""
     m = len(leaves)
     total = np.zeros(m)
     values = {}
     alive = np.ones(m, bool)
-    for objective in problem.objectives:
+    for objective in problem.objectives if chosen is None else chosen:
         weight = problem.weights.get(objective.name, 0.0)
         column = np.full(m, np.nan)
         rows = np.nonzero(alive)[0]

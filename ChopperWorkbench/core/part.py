@@ -27,7 +27,8 @@ class Part:
     extents: np.ndarray      # (3,) the box's extents along frame, mm
     cell: tuple = ()         # ((normal, offset, side), ...) the BSP cell: side·(n·x − d) ≥ 0
     face_penalty: np.ndarray = None   # (F,) seam penalty of each face (see seam_penalty)
-    last_seam: float = 0.0   # ε of the cut that made this part (ε̂ of eq. 8)
+    seam_estimate: float = 0.0   # ε̂ of eq. 8: what each future cut of it is expected to cost
+                                 # (objectives.seam_estimate)
     _obb_frame: np.ndarray = None
 
     @property
@@ -89,7 +90,7 @@ class Part:
         return cached
 
     @classmethod
-    def from_mesh(cls, mesh, problem, known_frames=(), cell=(), last_seam=0.0):
+    def from_mesh(cls, mesh, problem, known_frames=(), cell=(), seam_estimate=0.0):
         """Measure a mesh: any frames already known to bound it well (the parent's box, the frame
         the search scored the cut with) and, unless one of them fits the printer (Θ = 1 is the
         least), its minimum OBB, keeping whichever gives the smallest Θ, ties broken by box
@@ -113,7 +114,7 @@ class Part:
             consider(obb_frame)
         (t, _), frame, perm, extents = best
         return cls(mesh, float(mesh.volume), t, frame, perm, extents, tuple(cell),
-                   problem.face_penalty(mesh, cell) if t > 1 else None, last_seam, obb_frame)
+                   problem.face_penalty(mesh, cell) if t > 1 else None, seam_estimate, obb_frame)
 
 
 def prepare_mesh(vertices, faces):

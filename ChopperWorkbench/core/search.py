@@ -12,8 +12,8 @@ import numpy as np
 import shapely
 
 from . import objectives
-from .candidates import (clip_region, evaluate_normal, narrower_than, plane_axes, polygons_of,
-                         section_region)
+from .candidates import (clip_region, evaluate_normal, middle_seam, narrower_than, plane_axes,
+                         polygons_of, section_region)
 from .normals import candidate_normals
 from .part import Part, cut_mesh
 from .plan import BELOW, ABOVE, Cut, Plan
@@ -174,6 +174,7 @@ def search(mesh, settings, progress=None, should_stop=None):
     started = time.perf_counter()
     problem = Problem(mesh, settings)
     root = Part.from_mesh(mesh, problem)
+    root.seam_estimate = middle_seam(root, problem)
     first = Tree({0: root}, [0], [])
     first.score, first.scores = objectives.score_tree(problem, first)
     beam = [first]
@@ -246,33 +247,41 @@ def normals_for(problem, part):
     return np.vstack([candidate_normals(problem.settings.normal_count), part.obb_frame])
 
 
-def score_batch(problem, tree, target, batch):
-    """Score one batch for one tree. Returns (total (m,), {objective: candidates rejected})."""
+def score_batch(problem, tree, target, batch, chosen=None):
+    """Score one batch for one tree over the objectives ``chosen`` (default all). Returns
+    (total (m,), {objective: candidates rejected}, settled (m,)): ``settled`` is the part of the
+    total that the cross-section samples cannot change (the objectives that do not read them),
+    so that a candidate measured later needs only the others scored again."""
     if batch is None:
-        return np.empty(0), {}
+        return np.empty(0), {}, np.empty(0)
     part = tree.parts[target]
     total, values = objectives.score_batch(problem, tree, target, batch,
-                                           _candidates(tree, target, batch))
+                                           _candidates(tree, target, batch), chosen)
     # A plane that leaves (almost) nothing on one side is no cut at all.
     total[batch.volume.min(axis=0) <= 1e-6 * part.volume] = np.inf
-    return total, {name: int(np.isinf(v).sum()) for name, v in values.items()}
+    settled = np.zeros(len(total))
+    for objective in problem.objectives if chosen is None else chosen:
+        if not objective.uses_sections:
+            settled += problem.weights.get(objective.name, 0.0) * values[objective.name]
+    return total, {name: int(np.isinf(v).sum()) for name, v in values.items()}, settled
 
 
 def _grow(tree, target, scored, problem, rejections, measured):
     """The best, mutually different trees made by cutting the tree's part ``target`` once, from
-    its scored candidates [(total, counts)] per normal. Returns ([Tree], number of candidates
-    evaluated); adds to ``rejections`` how many candidates each objective rejected.
+    its scored candidates [(total, counts, settled)] per normal (score_batch). Returns ([Tree],
+    number of candidates evaluated); adds to ``rejections`` how many candidates each objective
+    rejected.
 
     When an objective needs the cross-section samples (connector feasibility, structure), the
     workers skip them and ``total`` is a lower bound. Candidates are then taken in the order of
     their exact scores, measuring a candidate's section only when its lower bound comes before
-    the best exact score known: the same trees as measuring every candidate, at the cost of the
-    few that can reach the beam. ``measured``: this beam step's measurements, shared by the
-    trees cutting the same part."""
+    the best exact score known (only the objectives that read them are scored again): the same
+    trees as measuring every candidate, at the cost of the few that can reach the beam.
+    ``measured``: this beam step's measurements, shared by the trees cutting the same part."""
     part = tree.parts[target]
     normals = normals_for(problem, part)
-    bounds = [t for t, _ in scored]
-    for _, counts in scored:
+    bounds = [t for t, _, _ in scored]
+    for _, counts, _ in scored:
         for name, count in counts.items():
             rejections[name] = rejections.get(name, 0) + count
     if not any(len(t) for t in bounds):
@@ -280,6 +289,8 @@ def _grow(tree, target, scored, problem, rejections, measured):
     which = np.concatenate([np.full(len(t), k) for k, t in enumerate(bounds)])
     offset_index = np.concatenate([np.arange(len(t)) for t in bounds])
     bound = np.concatenate(bounds)
+    settled = np.concatenate([s for _, _, s in scored])
+    reading = [o for o in problem.objectives if o.uses_sections]
     order = [c for c in np.argsort(bound, kind="stable") if np.isfinite(bound[c])]
     exact = []         # heap of (exact total, normal, offset)
     samples = _samples(part.mesh.vertices)
@@ -296,8 +307,8 @@ def _grow(tree, target, scored, problem, rejections, measured):
             total = key[0]
             if problem.needs_sections:
                 one = _measured(measured, part, which[c], offset_index[c], normals, problem)
-                totals, counts = score_batch(problem, tree, target, one)
-                total = totals[0]
+                totals, counts, _ = score_batch(problem, tree, target, one, reading)
+                total = settled[c] + totals[0]
                 for objective in problem.objectives:
                     if objective.uses_sections and counts.get(objective.name):
                         rejections[objective.name] = rejections.get(objective.name, 0) + 1
@@ -356,7 +367,8 @@ def _cut(tree, target, batch, j, problem):
     for side, (half, number, sign) in enumerate(zip(halves, (below_id, above_id), (BELOW, ABOVE))):
         scored_frame = batch.frames[batch.frame[side, j]]
         cell = part.cell + ((tuple(normal), offset, sign),)
-        parts[number] = Part.from_mesh(half, problem, (part.frame, scored_frame), cell, epsilon)
+        estimate = float(objectives.seam_estimate(batch.theta[side, j], part, epsilon))
+        parts[number] = Part.from_mesh(half, problem, (part.frame, scored_frame), cell, estimate)
     cut = Cut(target, tuple(normal), offset, below_id, above_id)
     child = _child(tree, cut, parts[below_id], parts[above_id],
                    _next_state(tree, target, batch, j, problem))
@@ -481,8 +493,8 @@ class _Evaluator:
 
     @staticmethod
     def _assemble(counts, tasks, done):
-        """Per job of the tasks, [(total, counts)] per normal of its part, from their results:
-        {job: [...]}."""
+        """Per job of the tasks, [(total, counts, settled)] per normal of its part, from their
+        results: {job: [...]}."""
         per_job = {}
         for (members, k), scored in zip(tasks, done):
             for member, value in zip(members, scored):
