@@ -309,8 +309,8 @@ def _grow(tree, target, scored, problem, rejections, measured):
                 one = _measured(measured, part, which[c], offset_index[c], normals, problem)
                 totals, counts, _ = score_batch(problem, tree, target, one, reading)
                 total = settled[c] + totals[0]
-                for objective in problem.objectives:
-                    if objective.uses_sections and counts.get(objective.name):
+                for objective in reading:
+                    if counts.get(objective.name):
                         rejections[objective.name] = rejections.get(objective.name, 0) + 1
             if np.isfinite(total):
                 heapq.heappush(exact, (total, *key[1:]))
