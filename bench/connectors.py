@@ -12,7 +12,7 @@ import sys
 import tempfile
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from bench.run import ROOT, corpus_cases, run_case  # noqa: E402
+from bench.run import ROOT, corpus_cases, measured_commit, run_case  # noqa: E402
 
 
 def cases():
@@ -45,12 +45,16 @@ def measure(out, report):
 
 
 def write(rows, folder):
-    """connectors.json and the connectors.md table of the rows."""
+    """connectors.json and the connectors.md table of the rows (each row names the commit it
+    measured)."""
     os.makedirs(folder, exist_ok=True)
     with open(os.path.join(folder, "connectors.json"), "w") as f:
         json.dump(rows, f, indent=1)
+    commits = sorted({r.get("commit", "unknown") for r in rows})
     with open(os.path.join(folder, "connectors.md"), "w") as f:
-        f.write("| case | flags | result | parts | pins | cuts | sections | connectors | unjoined | "
+        f.write(f"Measured at commit {', '.join(commits)} by `make bench-connectors` (one run "
+                "each).\n\n"
+                "| case | flags | result | parts | pins | cuts | sections | connectors | unjoined | "
                 "radii mm | side gap mm | bottom gap mm | min wall mm | sites s | anneal s | "
                 "cad s | wall s |\n" + "|---" * 17 + "|\n")
         for r in rows:
@@ -82,6 +86,7 @@ def main():
             write(json.load(f), args.out)
         return
     rows = []
+    commit = measured_commit()      # before the tables it writes change the working tree
     with tempfile.TemporaryDirectory() as workdir:
         for case in cases():
             if args.only and not any(s in case["file"] for s in args.only):
@@ -112,6 +117,7 @@ def main():
                            anneal_s=report["timings_s"]["connector_annealing"],
                            cad_s=report["timings_s"]["cad"])
             row.pop("out")
+            row["commit"] = commit
             rows.append(row)
             print(json.dumps(row), flush=True)
     write(rows, args.out)

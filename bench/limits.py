@@ -15,7 +15,7 @@ import sys
 import tempfile
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from bench.run import CORPUS, ROOT, corpus_cases, run_case  # noqa: E402
+from bench.run import CORPUS, ROOT, corpus_cases, measured_commit, run_case  # noqa: E402
 
 BUNNY_SCALE = 3211.3
 
@@ -49,6 +49,7 @@ def main():
     parser.add_argument("--timeout", type=float, default=3600)
     args = parser.parse_args()
     corpus_cases()                  # the one-line exit when the corpus is not there
+    commit = measured_commit()      # before the tables it writes change the working tree
     from ChopperWorkbench.cad.freecad import ensure_freecad
     ensure_freecad()
     rows = []
@@ -65,7 +66,8 @@ def main():
     with open(os.path.join(args.out, "limits.json"), "w") as f:
         json.dump(rows, f, indent=1)
     with open(os.path.join(args.out, "limits.md"), "w") as f:
-        f.write("| input | size | result | pieces | search s | cad s | export s | wall s | "
+        f.write(f"Measured at commit {commit} by `make bench-limits` (one run each).\n\n"
+                "| input | size | result | pieces | search s | cad s | export s | wall s | "
                 "peak MB (all processes) | peak MB (largest process) |\n" + "|---" * 10 + "|\n")
         for r in rows:
             f.write(f"| {r['case']} | {r['size']} | {r['result'][:80]} | {r.get('parts', '–')} | "
