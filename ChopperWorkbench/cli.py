@@ -314,7 +314,7 @@ def _chop_model(App, model, args, settings, joints, folder, say, started, load_s
     """Search, place connectors, build the document and write one solid's pieces, its .FCStd
     and report.json into ``folder``; ``started``: when this solid's chop began, ``load_s``:
     what reading (and repairing) the input took before. Returns the report."""
-    from .cad import document, export, scad_out
+    from .cad import document, export, printing, scad_out
     (sx, sy, sz), volume = model.size()
     kind = "mesh" if model.mesh is not None else "solid"
     say(f"{model.label}: {kind} {sx:.1f} x {sy:.1f} x {sz:.1f} mm, {volume:.0f} mm³; "
@@ -353,7 +353,9 @@ def _chop_model(App, model, args, settings, joints, folder, say, started, load_s
                               layout, joints)
         _check_pieces(chop)
         built = time.perf_counter()
+        poses = printing.print_poses(chop)
         files = export.write_pieces(chop, folder, mesh_step=args.step)
+        print_ready = printing.write_print_ready(chop, folder, poses, model.label)
         scad_files = scad_out.write(chop, folder, model.scad, model.scale)
         doc_name = export.file_stem(model.label) + ".FCStd"
         doc.saveAs(os.path.join(folder, doc_name))
@@ -370,8 +372,8 @@ def _chop_model(App, model, args, settings, joints, folder, say, started, load_s
                 "connector": args.connector, "connector_radius_mm": args.connector_radius,
                 "min_connector_radius_mm": joints.min_radius, "weights": settings.weights,
                 "upright": args.upright, "workers": args.workers},
-            "freecad": export.freecad_version(), "warnings": model.warnings},
-            kind=model.kind, scad=model.scad)
+            "freecad": export.freecad_version(), "warnings": model.warnings, **print_ready},
+            kind=model.kind, scad=model.scad, poses=poses)
         with open(os.path.join(folder, "report.json"), "w") as out:
             json.dump(data, out, indent=1)
         return data

@@ -48,8 +48,11 @@ def test_print_pose_lays_every_piece_and_pin_on_the_printer(doc, tmp_path):
     objs = exported(chop)
     assert any(isinstance(o.Proxy, features.Connector) for o, _ in objs)      # pins too
     assert sorted(os.path.basename(p) for p in paths) == sorted(
-        [f"{stem}.{ext}" for _, stem in objs for ext in ("step", "3mf")] + ["report.json"])
+        [f"{stem}.{ext}" for _, stem in objs for ext in ("step", "3mf")]
+        + ["report.json", "assembly.svg", "assembly.html", "plates"])
     assert sorted(os.listdir(folder)) == sorted(os.path.basename(p) for p in paths)
+    report = json.loads((folder / "report.json").read_text())
+    pose_of = {p["name"]: p["print_pose"] for p in report["pieces"]}
     for obj, stem in objs:
         shape = read_step(folder / f"{stem}.step")
         box = shape.optimalBoundingBox()
@@ -57,10 +60,8 @@ def test_print_pose_lays_every_piece_and_pin_on_the_printer(doc, tmp_path):
         assert shape.Volume == pytest.approx(obj.Shape.Volume, rel=1e-7)   # moved, not changed
         (mesh,) = meshcut.read_3mf(folder / f"{stem}.3mf").values()
         assert_on_bed(mesh.vertices.min(axis=0), mesh.vertices.max(axis=0), printer)
-        if isinstance(obj.Proxy, features.Piece):
-            assert np.allclose(mesh.extents, [obj.PrintExtents.x, obj.PrintExtents.y,
-                                              obj.PrintExtents.z], atol=1e-3)
-    report = json.loads((folder / "report.json").read_text())
+        if isinstance(obj.Proxy, features.Piece):     # laid as its print pose says
+            assert np.allclose(mesh.extents, pose_of[obj.Label]["extents_mm"], atol=1e-3)
     assert report["pose"] == "print" and report["formats"] == ["step", "3mf"]
     assert [p["name"] for p in report["pieces"]] == [o.Label for o, _ in objs]
     assert all(np.shape(p["print_transform"]) == (4, 4) for p in report["pieces"])

@@ -82,7 +82,7 @@ try:
             Gui.addCommand(name, command())
     res["commands"] = sorted(c for c in Gui.listCommands() if c.startswith("Chopper_"))
 
-    from ChopperWorkbench.cad import document, export
+    from ChopperWorkbench.cad import document, export, printing
     from ChopperWorkbench.core.connectors import ConnectorSettings
     sys.path.insert(0, os.environ["CHOPPER_TESTS_DIR"])
     from test_joints import chop_bar          # the same bar chop the headless tests use
@@ -121,7 +121,7 @@ try:
     Gui.runCommand("Chopper_Explode")
     res["exploded"] = explode.is_exploded(chop)
     res["view_offsets"] = {o.Name: list(explode.view_offset(o)) for o in objs}
-    res["offsets"] = {k: list(v) for k, v in explode.offsets(chop).items()}
+    res["offsets"] = {k: list(v) for k, v in printing.explode_offsets(chop).items()}
     res["first_nodes"] = sorted({o.ViewObject.RootNode.getChild(0).getName().getString() for o in objs})
     centres_after = centres(objs)
     res["centre_shift"] = {k: [a - b for a, b in zip(centres_after[k], centres_before[k])]
@@ -152,6 +152,7 @@ try:
     dialog.pose.setCurrentIndex(1)
     dialog.folder.setText(os.path.join(tmp, "chosen"))
     dialog.scad.setChecked(True)
+    dialog.print_ready.setChecked(False)
     res["dialog_options_edited"] = list(dialog.options())
     for b in dialog.formats.values():
         b.setChecked(False)
@@ -291,14 +292,16 @@ def test_export_writes_both_poses(gui):
         names = result["export"][pose]
         assert "report.json" in names
         assert {f"{s}.{ext}" for s in stems for ext in formats} <= set(names)
-        assert len(names) == (3 + len(result["pins"])) * 2 + 1
+        # and report.json, the assembly sheet (svg, html) and the plates folder
+        assert len(names) == (3 + len(result["pins"])) * 2 + 4
+        assert {"assembly.svg", "assembly.html", "plates"} <= set(names)
         assert sorted(os.listdir(files / pose)) == names
         assert json.loads((files / pose / "report.json").read_text())["pose"] == pose
-    folder, formats, pose, scad = result["dialog_options"]
+    folder, formats, pose, scad, print_ready = result["dialog_options"]
     assert folder.endswith("Bar_chopped") and formats == ["step", "stl"] and pose == "assembly"
-    assert scad is False
+    assert scad is False and print_ready is True
     assert result["dialog_options_edited"] == [str(files / "chosen"), ["step", "stl"], "print",
-                                               True]
+                                               True, False]
     assert result["dialog_ok_without_format"] is False
 
 
@@ -320,11 +323,12 @@ def test_preferences_page_saves_and_loads_parameters(gui):
 
 def test_offsets_are_computed_from_the_document_headless(doc):
     from ChopperWorkbench.core.connectors import ConnectorSettings
+    from ChopperWorkbench.cad import printing
     from ChopperWorkbench.gui import explode, selection
     from test_export import chop_bar
     chop = chop_bar(doc, ConnectorSettings(kind="dowel"))
     d = 0.25 * DIAGONAL
-    moved = explode.offsets(chop, factor=2.0)
+    moved = printing.explode_offsets(chop, factor=2.0)
     from ChopperWorkbench.cad import document
     pieces = document.pieces_of(chop)
     for piece, x in zip(pieces, (-2 * d, d, 3 * d)):

@@ -354,6 +354,16 @@ def planes_of(chop):
     return _members(chop, features.CutPlane)
 
 
+def sections_of(chop):
+    """The Chop's cross-section components (its Sections), each with "pieces": the labels of
+    the pieces below and above it."""
+    sections = json.loads(chop.Sections) if chop.Sections else []
+    label_of = dict(zip(features.plan_of(chop).leaves, (p.Label for p in pieces_of(chop))))
+    for section in sections:
+        section["pieces"] = [label_of.get(section["below"]), label_of.get(section["above"])]
+    return sections
+
+
 def default_settings(joints, printer=(200.0, 200.0, 200.0)):
     """The search's settings for a printer and ConnectorSettings: the paper's, with room kept
     for the smallest connector (none for glue only)."""

@@ -21,8 +21,8 @@ import Import
 import MeshPart
 
 from ..core import joints as core_joints
-from . import features, shapes
-from .document import connectors_of, pieces_of, planes_of
+from . import features, printing, shapes
+from .document import connectors_of, pieces_of, planes_of, sections_of
 
 REPORT_SCHEMA = "chopper-report/1"
 STL_DEFLECTION_MM = 0.05
@@ -254,10 +254,12 @@ def _check_complete(folder, destination):
     """Every file written is whole: the document and 3MF zips read back, a STEP ends with its
     END-ISO-10303-21; trailer, a binary STL is as long as its triangle count says. FreeCAD's
     document writer and OCC's STEP writer can stop at a full disk without an error."""
-    for name in _files(folder):
-        path = os.path.join(folder, name)
-        if not _complete(path):
-            raise IncompleteFile(f"{name} was left incomplete while writing into {destination}")
+    for root, _, names in os.walk(folder):
+        for name in names:
+            if not _complete(os.path.join(root, name)):
+                shown = os.path.relpath(os.path.join(root, name), folder)
+                raise IncompleteFile(f"{shown} was left incomplete while writing into "
+                                     f"{destination}")
 
 
 def _complete(path):
@@ -325,22 +327,25 @@ FORMATS = ("step", "stl", "3mf")
 POSES = ("assembly", "print")
 
 
-def write_pieces(chop, folder, mesh_step=False, formats=None, pose="assembly"):
+def write_pieces(chop, folder, mesh_step=False, formats=None, pose="assembly", poses=None):
     """The files of each piece and dowel pin. ``formats`` None: .step and .stl for a solid piece;
     .stl and .3mf for a mesh piece (and .step when ``mesh_step``: a solid with one face per
     triangle); else exactly the formats given (a subset of FORMATS) for every piece. ``pose``
-    "assembly": where the pieces sit in the model; "print": each laid on the printer's bed
-    (see print_transform). Returns [{name, step, stl, 3mf}] in piece order, None for a file not
-    written; in the print pose each entry also has ``print_transform`` (4 × 4, model → file; a
-    solid's tessellation is moved on by up to its chord error, so that it too starts at 0)."""
+    "assembly": where the pieces sit in the model; "print": each laid on the printer's bed in
+    its print pose (``poses``: printing.print_poses, made here when not given). Returns
+    [{name, step, stl, 3mf}] in piece order, None for a file not written; in the print pose each
+    entry also has ``print_transform`` (4 × 4, model → file; a solid's tessellation is moved on
+    by up to its chord error, so that it too starts at 0)."""
     if pose not in POSES:
         raise ValueError(f"unknown pose '{pose}'; use one of {', '.join(POSES)}")
     unknown = set(formats or ()) - set(FORMATS)
     if unknown or formats is not None and not formats:
         raise ValueError(f"unknown or no formats {sorted(unknown)}; use {', '.join(FORMATS)}")
     written = []
-    pins = [c for c in connectors_of(chop) if c.Type == "Dowel"]
-    parts = pieces_of(chop) + pins
+    parts = pieces_of(chop) + printing.pins_of(chop)
+    if pose == "print" and poses is None:
+        poses = printing.print_poses(chop)
+    rotation = {p.obj.Name: p.pose.rotation for p in poses or ()}
     for piece, stem in zip(parts, unique_stems(p.Label for p in parts)):
         is_mesh = isinstance(piece.Proxy, features.MeshPiece)
         wanted = formats or (("stl", "3mf") + (("step",) if mesh_step else ()) if is_mesh
@@ -349,7 +354,8 @@ def write_pieces(chop, folder, mesh_step=False, formats=None, pose="assembly"):
         for kind in FORMATS:
             if kind in wanted:
                 files[kind] = f"{stem}.{kind}"
-        matrix = print_transform(piece) if pose == "print" else None
+        matrix = printing.print_transform(piece, rotation[piece.Name]) if pose == "print" \
+            else None
         if matrix is not None:
             files["print_transform"] = matrix.tolist()
         paths = {k: os.path.join(folder, files[k]) for k in FORMATS if files[k]}
@@ -399,33 +405,14 @@ def _write_solid(piece, paths, matrix):
             meshcut.write_3mf(paths["3mf"], {piece.Label: meshes.to_trimesh(mesh)})
 
 
-def print_transform(obj):
-    """(4, 4) rigid transform laying a piece (or dowel pin) on the printer's bed: turned by its
-    PrintRotation (a pin: its axis upright, so its round section and chamfered ends print without
-    support) and moved so that its box's minimum corner is at the origin."""
-    if isinstance(obj.Proxy, features.Connector):
-        turn = np.array(obj.Placement.Rotation.toMatrix().A, float).reshape(4, 4)[:3, :3]
-        rotation = turn.T
-    else:
-        rotation = features.Piece.print_rotation(obj)
-    if isinstance(obj.Proxy, features.MeshPiece):
-        from . import meshes
-        vertices = meshes.to_trimesh(obj.Mesh).vertices @ rotation.T
-        low = vertices.min(axis=0) if len(vertices) else np.zeros(3)
-    else:
-        low, _ = shapes.rotated_box(obj.Shape, rotation)
-    matrix = np.eye(4)
-    matrix[:3, :3], matrix[:3, 3] = rotation, -low
-    return matrix
-
-
 def export_chop(chop, folder, formats=("step", "stl"), pose="assembly", overwrite=False,
-                scad=False):
+                scad=False, print_ready=True):
     """Write every piece and dowel pin of a recomputed chop in ``formats`` and ``pose`` (see
     write_pieces), and report.json, into ``folder``, all or nothing (staged_folder: a folder
     holding files is refused unless ``overwrite``, and is then replaced); with ``scad``, also
-    chop.scad and the source's STL it rebuilds the pieces from (scad_out). Returns the paths
-    written."""
+    chop.scad and the source's STL it rebuilds the pieces from (scad_out); with
+    ``print_ready``, the plates and the assembly sheet (printing.write_print_ready). Returns
+    the paths written (plates/ as one folder)."""
     stale = [o.Label for o in pieces_of(chop) + connectors_of(chop)
              if {"Touched", "Invalid", "Error"} & set(o.State)]
     if stale:
@@ -436,13 +423,16 @@ def export_chop(chop, folder, formats=("step", "stl"), pose="assembly", overwrit
         raise shapes.ShapeError(f"{folder} already holds files; choose an empty or new folder, "
                                 "or allow replacing it")
     with staged_folder(folder, overwrite) as staging:
-        files = write_pieces(chop, staging, formats=tuple(formats), pose=pose)
+        poses = printing.print_poses(chop)
+        files = write_pieces(chop, staging, formats=tuple(formats), pose=pose, poses=poses)
         extra = {"pose": pose, "formats": list(formats), "freecad": freecad_version()}
+        if print_ready:
+            extra.update(printing.write_print_ready(chop, staging, poses, chop.Label))
         if scad:
             from . import scad_out
             extra["chop_scad"] = scad_out.write(chop, staging)
         source = chop.Document.FileName or chop.Source.Label
-        data = report(chop, source, files, {}, extra)
+        data = report(chop, source, files, {}, extra, poses=poses)
         data["input"]["path"] = source       # a label, when the document is not saved
         data["input"]["object"] = chop.Source.Label
         with open(os.path.join(staging, "report.json"), "w") as out:
@@ -495,11 +485,13 @@ def source_volume(chop):
     return shapes.precise_volume(source.Shape), source.Shape.BoundBox
 
 
-def report(chop, input_path, files, timings, extra=None, kind="document", scad=None):
+def report(chop, input_path, files, timings, extra=None, kind="document", scad=None,
+           poses=None):
     """The report.json dictionary (schema chopper-report/1) for a recomputed chop. Volumes are
     the measurement by which they add up (volume_check: OCC's, unless only the tessellated
     ones do; input.volume_method says which). ``kind``: how the input was read (inputs.Model's
-    kind; the GUI's source is a "document" object); ``scad``: an openscad.Source."""
+    kind; the GUI's source is a "document" object); ``scad``: an openscad.Source; ``poses``:
+    printing.print_poses (each piece's and pin's print_pose, and the chop's support area)."""
     balance = volume_check(chop)
     box = chop.Source.Mesh.BoundBox if chop.Source.isDerivedFrom("Mesh::Feature") \
         else chop.Source.Shape.BoundBox
@@ -507,18 +499,19 @@ def report(chop, input_path, files, timings, extra=None, kind="document", scad=N
     planes = planes_of(chop)
     pieces = []
     by_name = {f["name"]: f for f in files}
-    for piece, volume in zip(pieces_of(chop), balance.parts):
+    pose_of = {p.obj.Name: {"print_pose": p.to_dict()} for p in poses or ()}
+    for number, (piece, volume) in enumerate(zip(pieces_of(chop), balance.parts), 1):
         extents = piece.PrintExtents
-        pieces.append({**by_name.get(piece.Label, {"name": piece.Label}),
+        pieces.append({**by_name.get(piece.Label, {"name": piece.Label}), "number": number,
                        "volume_mm3": volume,
                        "print_rotation": features.Piece.print_rotation(piece).tolist(),
                        "print_extents_mm": [extents.x, extents.y, extents.z],
                        "fits": bool(piece.FitsPrinter),
-                       "valid": piece_valid(piece)})
+                       "valid": piece_valid(piece), **pose_of.get(piece.Name, {})})
     for pin in (c for c in connectors_of(chop) if c.Type == "Dowel"):
         pieces.append({**by_name.get(pin.Label, {"name": pin.Label}), "pin": True,
                        "volume_mm3": shapes.precise_volume(pin.Shape), "valid": pin.Shape.isValid(),
-                       "fits": True})
+                       "fits": True, **pose_of.get(pin.Name, {})})
     joined = []
     for c in connectors_of(chop):
         placement = features.Connector.placement(c)
@@ -536,10 +529,7 @@ def report(chop, input_path, files, timings, extra=None, kind="document", scad=N
                        "clearance_mm": c.Clearance.Value,
                        "depth_clearance_mm": c.DepthClearance.Value,
                        "volume_change_mm3": features.Connector.volume_change(c)})
-    sections = json.loads(chop.Sections) if chop.Sections else []
-    label_of = dict(zip(plan.leaves, (p.Label for p in pieces_of(chop))))
-    for section in sections:
-        section["pieces"] = [label_of.get(section["below"]), label_of.get(section["above"])]
+    sections = sections_of(chop)
     cuts = []
     for plane in planes:
         normal, offset = features.CutPlane.plane(plane)
@@ -562,6 +552,7 @@ def report(chop, input_path, files, timings, extra=None, kind="document", scad=N
             "sections": sections,
             "sections_without_connector": [s for s in sections if s.get("reason")],
             "objective": {k: (None if v != v else v) for k, v in plan.objective.items()},
+            **({"print": printing.support_summary(poses)} if poses else {}),
             "timings_s": timings,
             **(extra or {})}
 

@@ -14,36 +14,10 @@ translate = FreeCAD.Qt.translate
 QT_TRANSLATE_NOOP = FreeCAD.Qt.QT_TRANSLATE_NOOP
 
 NODE_NAME = "ChopperExplode"     # the Coin node's name, to find it again
-SPREAD = 0.25                    # the root cut moves each side this fraction of the diagonal
 ICON = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
                     "Resources", "icons", "Chopper_Explode.svg")
 
 _exploded = {}                   # (document name, chop name) -> factor
-
-
-def offsets(chop, factor=1.0):
-    """{object name: (x, y, z) mm} each piece and connector moves when exploded: a piece
-    side × normal × d_k summed over its cuts (root first, d_k = SPREAD × diagonal / 2^k, so the
-    first cut opens widest and the hierarchy reads); a dowel pin halfway between its two pieces,
-    a peg with the piece that carries it."""
-    from ..cad import document, features
-    source = chop.Source
-    box = source.Mesh.BoundBox if source.isDerivedFrom("Mesh::Feature") else source.Shape.BoundBox
-    reach = SPREAD * factor * box.DiagonalLength
-    moved = {}
-    for piece in document.pieces_of(chop):
-        total = [0.0, 0.0, 0.0]
-        for depth, (normal, _, side) in enumerate(features.Piece.steps(piece)):
-            for i in range(3):
-                total[i] += side * normal[i] * reach / 2 ** depth
-        moved[piece.Name] = tuple(total)
-    zero = (0.0, 0.0, 0.0)
-    for connector in document.connectors_of(chop):
-        male = moved.get(getattr(connector.Male, "Name", None), zero)
-        female = moved.get(getattr(connector.Female, "Name", None), zero)
-        moved[connector.Name] = (tuple((a + b) / 2 for a, b in zip(male, female))
-                                 if connector.Type == "Dowel" else male)
-    return moved
 
 
 def _key(chop):
@@ -76,9 +50,9 @@ def view_offset(obj):
 def set_exploded(chop, exploded, factor=1.0):
     """Draw the chop's pieces and connectors pulled apart (or back together); view only."""
     from pivy import coin
-    from ..cad import document
+    from ..cad import document, printing
     doc = chop.Document
-    moved = offsets(chop, factor) if exploded else {}
+    moved = printing.explode_offsets(chop, factor) if exploded else {}
     for obj in document.pieces_of(chop) + document.connectors_of(chop):
         vobj = obj.ViewObject
         if vobj is None:

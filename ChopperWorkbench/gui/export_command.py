@@ -66,6 +66,13 @@ class ExportDialog(QtGui.QDialog):
             "Chopper", "With the source as chop-source.stl beside it; render a piece with a new "
                        "fit: openscad -D part=3 -D clearance=0.25 -o part3.stl chop.scad"))
         layout.addRow(translate("Chopper", "OpenSCAD"), self.scad)
+        self.print_ready = QtGui.QCheckBox(translate(
+            "Chopper", "Plates and assembly sheet: the pieces packed on the printer's bed in "
+                       "their print poses, and how they go together"))
+        self.print_ready.setChecked(True)
+        self.print_ready.setToolTip(translate(
+            "Chopper", "plates/plate_N.3mf (and .stl) and assembly.svg / assembly.html"))
+        layout.addRow(translate("Chopper", "Print"), self.print_ready)
         self.pose = QtGui.QComboBox()
         self.pose.addItem(translate("Chopper", "Assembly pose: as the pieces sit in the model"),
                           "assembly")
@@ -92,10 +99,11 @@ class ExportDialog(QtGui.QDialog):
         self.buttons.button(QtGui.QDialogButtonBox.Ok).setEnabled(ok)
 
     def options(self):
-        """(folder, formats, pose, chop.scad too) as chosen."""
+        """(folder, formats, pose, chop.scad too, plates and sheet too) as chosen."""
         return (os.path.expanduser(self.folder.text().strip()),
                 tuple(k for k, _ in FORMAT_LABELS if self.formats[k].isChecked()),
-                self.pose.itemData(self.pose.currentIndex()), self.scad.isChecked())
+                self.pose.itemData(self.pose.currentIndex()), self.scad.isChecked(),
+                self.print_ready.isChecked())
 
 
 def _message(kind, title, text):
@@ -114,7 +122,8 @@ class ExportCommand:
             "ToolTip": QT_TRANSLATE_NOOP(
                 "Chopper_Export",
                 "Write every piece and dowel pin of the selected chop (STEP, STL, 3MF), as "
-                "assembled or laid on the printer's bed, with report.json"),
+                "assembled or laid on the printer's bed, with plates, an assembly sheet and "
+                "report.json"),
         }
 
     def IsActive(self):
@@ -128,7 +137,7 @@ class ExportCommand:
         dialog = ExportDialog(chop, FreeCADGui.getMainWindow())
         if dialog.exec_() != QtGui.QDialog.Accepted:
             return
-        folder, formats, pose, scad = dialog.options()
+        folder, formats, pose, scad, print_ready = dialog.options()
         overwrite = False
         if os.path.isdir(folder) and os.listdir(folder):
             answer = QtGui.QMessageBox.question(
@@ -142,7 +151,7 @@ class ExportCommand:
         from ..cad import export
         QtGui.QApplication.setOverrideCursor(QtCore.Qt.WaitCursor)
         try:
-            paths = export.export_chop(chop, folder, formats, pose, overwrite, scad)
+            paths = export.export_chop(chop, folder, formats, pose, overwrite, scad, print_ready)
         except Exception as exc:
             FreeCAD.Console.PrintError(traceback.format_exc())
             QtGui.QApplication.restoreOverrideCursor()

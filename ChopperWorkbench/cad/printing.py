@@ -1,0 +1,240 @@
+"""Print-ready output of a recomputed chop: each piece's print pose (core.printpose), the plates
+the pieces are packed onto (core.plates) and the assembly sheet (core.assembly_sheet)."""
+
+import os
+
+import numpy as np
+
+import FreeCAD as App
+import MeshPart
+
+from ..core import printpose
+from . import features, shapes
+from .document import connectors_of, pieces_of, planes_of, sections_of
+
+STL_DEFLECTION_MM = 0.05      # the plates' meshes: as fine as the pieces' own STL files
+PLATE_SPACING_MM, PLATE_MARGIN_MM = 5.0, 5.0
+Z = App.Vector(0, 0, 1)
+
+
+def pins_of(chop):
+    return [c for c in connectors_of(chop) if c.Type == "Dowel"]
+
+
+def piece_triangles(obj, deflection=None):
+    """(vertices, faces, face index per triangle or None) of a piece, mesh piece or pin."""
+    if isinstance(obj.Proxy, features.MeshPiece):
+        from . import meshes
+        mesh = meshes.to_trimesh(obj.Mesh)
+        return np.asarray(mesh.vertices), np.asarray(mesh.faces), None
+    return shapes.tessellate_faces(obj.Shape, deflection or shapes.search_deflection(obj.Shape))
+
+
+def cut_faces(piece):
+    """[(outward normal (3,), offset)] of the piece's cut planes: n·x = offset on the plane, the
+    normal pointing out of the piece."""
+    faces = []
+    for normal, offset, side in features.Piece.steps(piece):
+        sign = 1.0 if side < 0 else -1.0           # side −1 keeps n·x ≤ d: out is +n
+        faces.append((sign * np.asarray(normal, float), sign * offset))
+    return faces
+
+
+def peg_directions(piece):
+    """(k, 3): the directions the pegs and keys this piece carries point out of it."""
+    return np.array([list(features.Connector.placement(c).Rotation.multVec(Z))
+                     for c in piece.Connectors if c.Type in ("Pentagon", "Key")
+                     and features.Connector.role(c, piece) == "male"], float).reshape(-1, 3)
+
+
+class PrintPose:
+    """An object's chosen pose (a printpose.Pose, .pose) with what the report says of it."""
+
+    def __init__(self, obj, pose, plain, bed_face, cut_label):
+        self.obj, self.pose, self.plain = obj, pose, plain
+        self.bed_face, self.cut_label = bed_face, cut_label
+
+    def to_dict(self):
+        pose = self.pose
+        return {"rotation": pose.rotation.tolist(), "down": pose.down.tolist(),
+                "bed_face": self.bed_face, "on_cut": self.cut_label,
+                "bed_contact_mm2": pose.contact_mm2, "flat_face_down": pose.flat,
+                "support_area_mm2": pose.support_mm2, "overhang_max_deg": pose.overhang_max_deg,
+                "extents_mm": pose.extents.tolist(), "fits": pose.fits,
+                "plain_pose_support_area_mm2": self.plain.support_mm2,
+                **({} if pose.flat else {"note": "no pose that fits has a flat face on the bed: "
+                                                 "the least support is used"})}
+
+
+def print_poses(chop, overhang_deg=printpose.OVERHANG_DEG):
+    """[PrintPose] of every piece (core.printpose.best_pose: never on a peg, a flat face down,
+    least support, a cut face where as good) and dowel pin (upright: its round section prints
+    without support), in export order."""
+    printer = features.Chop.printer(chop)
+    planes = planes_of(chop)
+    chosen = []
+    for piece in pieces_of(chop):
+        deflection = None if isinstance(piece.Proxy, features.MeshPiece) \
+            else shapes.search_deflection(piece.Shape)
+        vertices, faces, face_of = piece_triangles(piece, deflection)
+        cuts = cut_faces(piece)
+        plain_rotation = features.Piece.print_rotation(piece)
+        measure = None
+        if deflection is not None:
+            def measure(rotation, shape=piece.Shape, v=vertices, d=deflection):
+                low, high = shapes.rotated_box(shape, rotation, v, d)
+                return high - low
+        pose = printpose.best_pose(vertices, faces, printer, peg_directions(piece), cuts,
+                                   [plain_rotation], measure, overhang_deg)
+        tri = printpose.Triangles(vertices, faces)
+        plain = printpose.evaluate(tri, plain_rotation, overhang_deg=overhang_deg)
+        bed_face = None
+        if face_of is not None and pose.contact_mm2 > 0:
+            on_bed = _on_bed(tri, pose)
+            names, weights = np.unique(face_of[on_bed], return_counts=True)
+            bed_face = f"Face{int(names[np.argmax(weights)]) + 1}"
+        cut_label = None if pose.cut is None else piece.Cuts[pose.cut].Label
+        chosen.append(PrintPose(piece, pose, plain, bed_face, cut_label))
+    for pin in pins_of(chop):
+        vertices, faces, _ = piece_triangles(pin)
+        turn = np.array(pin.Placement.Rotation.toMatrix().A, float).reshape(4, 4)[:3, :3]
+        tri = printpose.Triangles(vertices, faces)
+        pose = printpose.evaluate(tri, turn.T, overhang_deg=overhang_deg, printer=printer)
+        chosen.append(PrintPose(pin, pose, pose, None, None))
+    return chosen
+
+
+def _on_bed(tri, pose):
+    heights = tri.vertices @ pose.down
+    low = heights >= heights.max() - tri.bed_tolerance
+    return low[tri.faces].all(axis=1) & (tri.normals @ pose.down > np.cos(np.radians(1.0)))
+
+
+def print_transform(obj, rotation):
+    """(4, 4) rigid transform laying an object on the printer's bed: turned by ``rotation``
+    (world → print) and moved so that its box's minimum corner is at the origin."""
+    if isinstance(obj.Proxy, features.MeshPiece):
+        from . import meshes
+        vertices = meshes.to_trimesh(obj.Mesh).vertices @ np.asarray(rotation).T
+        low = vertices.min(axis=0) if len(vertices) else np.zeros(3)
+    else:
+        low, _ = shapes.rotated_box(obj.Shape, rotation)
+    matrix = np.eye(4)
+    matrix[:3, :3], matrix[:3, 3] = rotation, -low
+    return matrix
+
+
+def print_mesh(obj, matrix):
+    """The object's triangles (trimesh) moved by ``matrix`` and onto z = 0 exactly (a solid's
+    chords may sit inside its box)."""
+    from . import meshes
+    if isinstance(obj.Proxy, features.MeshPiece):
+        mesh = meshes.to_trimesh(obj.Mesh)
+    else:
+        mesh = meshes.to_trimesh(MeshPart.meshFromShape(
+            Shape=obj.Shape.copy(), LinearDeflection=STL_DEFLECTION_MM, AngularDeflection=0.2,
+            Relative=False))
+    mesh.apply_transform(matrix)
+    mesh.apply_translation(-mesh.bounds[0])
+    return mesh
+
+
+def write_plates(chop, folder, poses, spacing=PLATE_SPACING_MM, margin=PLATE_MARGIN_MM):
+    """plate_N.3mf and plate_N.stl in ``folder`` (made here) for the pieces and pins in their
+    print poses; returns the report's "plates" entry."""
+    from ..core import plates
+    os.makedirs(folder, exist_ok=True)
+    meshes = [print_mesh(p.obj, print_transform(p.obj, p.pose.rotation)) for p in poses]
+    bed = features.Chop.printer(chop)[:2]
+    written = plates.write_plates(folder, meshes, bed, spacing, margin,
+                                  names=[p.obj.Label for p in poses])
+    return {"bed_mm": bed.tolist(), "spacing_mm": spacing, "margin_mm": margin,
+            "folder": os.path.basename(folder), "plates": written}
+
+
+def support_summary(poses, overhang_deg=printpose.OVERHANG_DEG):
+    """The whole chop's support area in the chosen poses and in the plain fitting poses."""
+    pieces = [p for p in poses if isinstance(p.obj.Proxy, features.Piece)]
+    return {"overhang_deg": overhang_deg,
+            "support_area_mm2": sum(p.pose.support_mm2 for p in pieces),
+            "plain_pose_support_area_mm2": sum(p.plain.support_mm2 for p in pieces),
+            "pieces_on_a_flat_face": sum(p.pose.flat for p in pieces),
+            "pieces_on_a_cut_face": sum(p.pose.cut is not None for p in pieces),
+            "pieces": len(pieces)}
+
+
+SPREAD = 0.25       # exploded: the root cut moves each side this fraction of the diagonal
+
+
+def explode_offsets(chop, factor=1.0):
+    """{object name: (x, y, z) mm} each piece and connector moves when exploded: a piece
+    side × normal × d_k summed over its cuts (root first, d_k = SPREAD × diagonal / 2^k, so the
+    first cut opens widest and the hierarchy reads); a dowel pin halfway between its two pieces,
+    a peg with the piece that carries it."""
+    source = chop.Source
+    box = source.Mesh.BoundBox if source.isDerivedFrom("Mesh::Feature") else source.Shape.BoundBox
+    reach = SPREAD * factor * box.DiagonalLength
+    moved = {}
+    for piece in pieces_of(chop):
+        total = [0.0, 0.0, 0.0]
+        for depth, (normal, _, side) in enumerate(features.Piece.steps(piece)):
+            for i in range(3):
+                total[i] += side * normal[i] * reach / 2 ** depth
+        moved[piece.Name] = tuple(total)
+    zero = (0.0, 0.0, 0.0)
+    for connector in connectors_of(chop):
+        male = moved.get(getattr(connector.Male, "Name", None), zero)
+        female = moved.get(getattr(connector.Female, "Name", None), zero)
+        moved[connector.Name] = (tuple((a + b) / 2 for a, b in zip(male, female))
+                                 if connector.Type == "Dowel" else male)
+    return moved
+
+
+def piece_numbers(chop):
+    """{piece label: its number, 1…}: the number a piece is known by on the sheet, its label and
+    the plates, in plan order."""
+    return {p.Label: k for k, p in enumerate(pieces_of(chop), 1)}
+
+
+def assembly_steps(chop, sections):
+    """The assembly order, the reverse of the cuts: per cut (last first) which pieces it joins
+    (by number, from the sections across it), its connectors by type and its glued sections.
+    ``sections``: the report's sections (each with "cut", "pieces", "reason")."""
+    numbers = piece_numbers(chop)
+    planes = planes_of(chop)
+    steps = []
+    for step, index in enumerate(reversed(range(len(planes))), 1):
+        across = [s for s in sections if s["cut"] == index]
+        pairs = sorted({tuple(sorted(numbers[p] for p in s["pieces"] if p in numbers))
+                        for s in across})
+        kinds = {}
+        for c in connectors_of(chop):
+            if c.Cut == planes[index]:
+                kinds[c.Type.lower()] = kinds.get(c.Type.lower(), 0) + 1
+        steps.append({"step": step, "cut": planes[index].Label,
+                      "joins": [" + ".join(str(n) for n in pair) for pair in pairs],
+                      "connectors": kinds,
+                      "glued": sum(1 for s in across if s.get("reason"))})
+    return steps
+
+
+def write_assembly_sheet(chop, folder, sections, title):
+    """assembly.svg and assembly.html in ``folder``: the exploded pieces with their numbers and
+    the table of assembly_steps. Returns the report's "assembly" entry."""
+    from ..core import assembly_sheet
+    moved = explode_offsets(chop)
+    pieces = []
+    for number, piece in enumerate(pieces_of(chop), 1):
+        vertices, faces, _ = piece_triangles(piece)
+        pieces.append({"number": number, "label": piece.Label, "vertices": vertices,
+                       "faces": faces, "offset": moved[piece.Name]})
+    steps = assembly_steps(chop, sections)
+    svg, html = assembly_sheet.write_sheet(folder, pieces, steps, title)
+    return {"svg": svg, "html": html, "steps": steps}
+
+
+def write_print_ready(chop, folder, poses, title):
+    """The plates (folder/plates) and the assembly sheet of a chop whose pieces are in
+    ``poses``; returns the report's "plates" and "assembly" entries."""
+    return {"plates": write_plates(chop, os.path.join(folder, "plates"), poses),
+            "assembly": write_assembly_sheet(chop, folder, sections_of(chop), title)}

@@ -1,0 +1,138 @@
+"""Print-ready output (cad.printing, core.printpose, core.plates, core.assembly_sheet): print poses
+on the bed by a flat face and never on a peg, plates that load back with every piece on the bed
+and apart, an assembly sheet that lists every cut."""
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from ChopperWorkbench.core import printpose
+from ChopperWorkbench.core.connectors import ConnectorSettings
+
+PRINTER = (200.0, 200.0, 200.0)
+
+
+def test_a_box_cut_in_two_lies_on_its_cut_faces():
+    """Halves of a 300 × 100 × 100 box: every face prints without support, and the cut face
+    (smaller than the sides) is chosen."""
+    for side, x0 in ((-1, 0.0), (1, 150.0)):
+        half = trimesh.creation.box((150, 100, 100))
+        half.apply_translation((x0 + 75, 50, 50))
+        outward = np.array([1.0, 0, 0]) * -side          # the kept side's cut face looks away
+        pose = printpose.best_pose(half.vertices, half.faces, PRINTER,
+                                   cuts=[(outward, float(outward @ (150, 0, 0)))])
+        assert pose.cut == 0 and pose.fits and pose.support_mm2 == 0
+        assert np.allclose(pose.down, outward)
+        assert pose.contact_mm2 == pytest.approx(100 * 100)
+
+
+def arch(radius=60.0, thickness=20.0, depth=40.0):
+    """A half ring standing on its two feet (z ≥ 0, the opening facing −z): under its arch every
+    face hangs."""
+    ring = trimesh.creation.annulus(r_min=radius, r_max=radius + thickness, height=depth,
+                                    sections=96)
+    half = trimesh.intersections.slice_mesh_plane(ring, (0, 1, 0), (0, 0, 0), cap=True)
+    half.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, (1, 0, 0)))
+    assert half.is_watertight and half.bounds[0][2] == pytest.approx(0, abs=1e-9)
+    return half
+
+
+def test_an_arch_gets_less_support_than_its_fitting_pose():
+    piece = arch()
+    tri = printpose.Triangles(piece.vertices, piece.faces)
+    standing = printpose.evaluate(tri, np.eye(3))
+    pose = printpose.best_pose(piece.vertices, piece.faces, PRINTER, rotations=[np.eye(3)],
+                               cuts=[((0.0, 0.0, -1.0), 0.0)])
+    # standing, the inside of the arch above 45° hangs: most of the half of its inner surface
+    inner = np.pi * 60 * 40
+    assert standing.support_mm2 > 0.4 * inner and standing.overhang_max_deg > 80
+    assert pose.fits and pose.flat and pose.support_mm2 < 0.01 * standing.support_mm2
+    assert pose.overhang_max_deg < 5        # on its flat side: walls and top only
+
+
+def test_a_piece_never_lies_on_its_peg():
+    """The cut face is the best face to lie on, until a peg stands on it: then another face."""
+    half = trimesh.creation.box((150, 100, 100))
+    half.apply_translation((75, 50, 50))
+    cut = [((1.0, 0, 0), 150.0)]
+    free = printpose.best_pose(half.vertices, half.faces, PRINTER, cuts=cut)
+    pegged = printpose.best_pose(half.vertices, half.faces, PRINTER, pegs=[(1.0, 0, 0)], cuts=cut)
+    assert free.cut == 0
+    assert not pegged.on_peg and pegged.down @ (1.0, 0, 0) <= 0 and pegged.flat
+
+
+def test_a_piece_with_no_flat_face_gets_the_least_support_and_says_so():
+    ball = trimesh.creation.icosphere(subdivisions=4, radius=50)
+    pose = printpose.best_pose(ball.vertices, ball.faces, PRINTER)
+    assert pose.fits and not pose.flat
+
+
+def chopped(doc, joints=ConnectorSettings(), mesh=False):
+    from test_joints import chop_bar
+    return chop_bar(doc, joints, mesh)[0]
+
+
+@pytest.mark.parametrize("mesh", [False, True], ids=["solid", "mesh"])
+def test_chopped_pieces_lie_flat_never_on_a_peg(doc, mesh):
+    from ChopperWorkbench.cad import features, printing
+    chop = chopped(doc, mesh=mesh)
+    pieces = [p for p in printing.print_poses(chop) if isinstance(p.obj.Proxy, features.Piece)]
+    assert len(pieces) == 3
+    pegged = 0
+    for p in pieces:
+        pegs = printing.peg_directions(p.obj)
+        pegged += len(pegs)
+        # a socket's bottom hangs in any pose; no pose hangs less than the chosen one
+        assert p.pose.fits and p.pose.flat and p.pose.support_mm2 <= p.plain.support_mm2 + 1e-6
+        assert not (pegs @ p.pose.down > 0.1).any()
+        if not mesh:
+            assert p.bed_face.startswith("Face")
+    assert pegged > 0
+
+
+def test_export_writes_plates_and_an_assembly_sheet(doc, tmp_path):
+    """Pieces and dowel pins on plates: each plate loads back, every object is inside the bed,
+    above it, and clear of the others; the sheet lists every cut and numbers every piece."""
+    from xml.etree import ElementTree
+    from ChopperWorkbench.cad import document, export, features
+    from ChopperWorkbench.core import meshcut
+    chop = chopped(doc, ConnectorSettings(kind="dowel"))
+    folder = tmp_path / "out"
+    export.export_chop(chop, folder, formats=("stl",))
+    report = json.loads((folder / "report.json").read_text())
+    bed = features.Chop.printer(chop)[:2]
+    placed = []
+    for plate in report["plates"]["plates"]:
+        objects = meshcut.read_3mf(folder / "plates" / plate["3mf"])
+        assert sorted(objects) == sorted(plate["pieces"])
+        boxes = [m.bounds for m in objects.values()]
+        for low, high in boxes:
+            assert np.all(low[:2] >= -1e-6) and np.all(high[:2] <= bed + 1e-6)
+            assert low[2] == pytest.approx(0, abs=1e-6)
+        for i in range(len(boxes)):
+            for j in range(i):
+                a, b = boxes[i], boxes[j]
+                apart = (a[0][:2] >= b[1][:2] - 1e-6) | (b[0][:2] >= a[1][:2] - 1e-6)
+                assert apart.any(), f"{plate['pieces'][i]} overlaps {plate['pieces'][j]}"
+        stl = trimesh.load(folder / "plates" / plate["stl"])
+        assert stl.volume == pytest.approx(sum(m.volume for m in objects.values()), rel=1e-9)
+        placed += plate["pieces"]
+    pins = [c.Label for c in document.connectors_of(chop) if c.Type == "Dowel"]
+    assert pins and sorted(placed) == sorted([p.Label for p in document.pieces_of(chop)] + pins)
+    # every piece has a print pose in the report, and the support of the plain pose beside it
+    for piece in report["pieces"]:
+        pose = piece["print_pose"]
+        assert pose["fits"] and np.allclose(np.array(pose["rotation"]) @ np.array(
+            pose["rotation"]).T, np.eye(3), atol=1e-9)
+    assert report["print"]["support_area_mm2"] <= report["print"]["plain_pose_support_area_mm2"]
+    svg = ElementTree.parse(folder / "assembly.svg").getroot()
+    numbers = sorted(int(t.text) for t in svg.iter("{http://www.w3.org/2000/svg}text")
+                     if (t.text or "").strip().isdigit())
+    assert numbers == list(range(1, len(document.pieces_of(chop)) + 1))
+    html = (folder / "assembly.html").read_text()
+    steps = report["assembly"]["steps"]
+    assert [s["cut"] for s in steps] == [p.Label for p in reversed(document.planes_of(chop))]
+    for step in steps:
+        assert step["cut"] in html and sum(step["connectors"].values()) > 0
