@@ -7,18 +7,19 @@ SYSTEM_PYTHON ?= /usr/bin/python3
 VENV := .venv
 STAMP := $(VENV)/.installed
 
-.PHONY: setup system demo test test-freecad1 bench bench-connectors bench-limits bench-shells bench-openscad corpus fuzz clean
+.PHONY: setup system demo test test-freecad1 bench bench-connectors bench-limits bench-shells bench-openscad bench-print corpus fuzz clean
 
 setup: system $(STAMP)
 
 system:
 	@if ! command -v freecadcmd >/dev/null || ! command -v xvfb-run >/dev/null \
 	    || ! command -v openscad >/dev/null \
+	    || ! [ -f /usr/share/fonts/truetype/dejavu/DejaVuSans-Bold.ttf ] \
 	    || ! $(SYSTEM_PYTHON) -c 'import venv, ensurepip' 2>/dev/null; then \
-	  echo "Installing FreeCAD, OpenSCAD, Xvfb and python3-venv from apt"; \
+	  echo "Installing FreeCAD, OpenSCAD, Xvfb, the labels' font and python3-venv from apt"; \
 	  $(SUDO) apt-get update -qq && \
-	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq freecad-python3 openscad xvfb python3-venv \
-	  || DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq freecad openscad xvfb python3-venv; \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq freecad-python3 openscad xvfb fonts-dejavu-core python3-venv \
+	  || DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq freecad openscad xvfb fonts-dejavu-core python3-venv; \
 	fi
 
 $(STAMP): pyproject.toml
@@ -57,6 +58,12 @@ bench-limits: setup
 # chopped at default settings and checked by tools/verify.py (bench/shells.md).
 bench-shells: setup
 	$(VENV)/bin/python bench/shells.py --out bench
+
+# Print poses, plates and labels on the sample bracket and three corpus cases (bench/print_ready.md),
+# and the bracket's assembly sheet as docs/images/assembly_bracket.png (drawn by rsvg-convert).
+bench-print: setup
+	@command -v rsvg-convert >/dev/null || DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq librsvg2-bin
+	$(VENV)/bin/python bench/print_ready.py --out bench
 
 # The OpenSCAD side timed: a .scad chopped (exact and mesh paths), its pieces rendered back from
 # chop.scad (bench/openscad.md), and the README's picture of them.

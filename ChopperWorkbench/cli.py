@@ -167,6 +167,10 @@ def _parser():
                       "(the paper's subdivided octahedron) by default")
     chop.add_argument("--workers", type=int, default=0, metavar="N",
                       help="processes evaluating cuts (default: all cores)")
+    chop.add_argument("--labels", action=argparse.BooleanOptionalAction, default=True,
+                      help="deboss each piece's number, and the number of the piece it joins "
+                      "(7→3), into its cut faces, clear of connectors and edges by --min-wall "
+                      "(default on; --no-labels for none)")
     chop.add_argument("--step", action="store_true",
                       help="mesh input: also write each piece as STEP (one face per triangle)")
     chop.add_argument("--overwrite", action="store_true",
@@ -350,7 +354,7 @@ def _chop_model(App, model, args, settings, joints, folder, say, started, load_s
                                            search_info["deflection_mm"])
         placed = time.perf_counter()
         chop = document.build(doc, source, plan, settings, args.avoid_faces, args.prefer_faces,
-                              layout, joints)
+                              layout, joints, labels=args.labels)
         _check_pieces(chop)
         built = time.perf_counter()
         poses = printing.print_poses(chop)

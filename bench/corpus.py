@@ -29,9 +29,29 @@ def run(case, timeout, workdir):
         row.update(pieces=sum(not p.get("pin") for r in reports for p in r["pieces"]),
                    pins=sum(bool(p.get("pin")) for r in reports for p in r["pieces"]),
                    connectors=sum(len(r["connectors"]) for r in reports),
-                   glued=sum(len(r["sections_without_connector"]) for r in reports))
+                   glued=sum(len(r["sections_without_connector"]) for r in reports),
+                   **print_ready(reports))
     row["verdict"] = verdict(case, row)
     return row
+
+
+def print_ready(reports):
+    """Plates, the support area in the chosen print poses and in the plain fitting poses (on
+    the same pieces), and the labels placed / skipped."""
+    notes = [n for r in reports for p in r["pieces"] for n in p.get("labels", [])]
+    return {"plates": sum(len(r["plates"]["plates"]) for r in reports if "plates" in r),
+            "support_mm2": sum(r["print"]["support_area_mm2"] for r in reports if "print" in r),
+            "plain_support_mm2": sum(r["print"]["plain_pose_support_area_mm2"]
+                                     for r in reports if "print" in r),
+            "labels": sum("skipped" not in n for n in notes),
+            "labels_skipped": sum("skipped" in n for n in notes)}
+
+
+def support(row):
+    """'ours / plain' support area in cm², or – without a result."""
+    if "support_mm2" not in row:
+        return "–"
+    return f"{row['support_mm2'] / 100:.0f} / {row['plain_support_mm2'] / 100:.0f}"
 
 
 def verdict(case, row):
@@ -55,16 +75,21 @@ def write(rows, folder, commit):
         json.dump(rows, f, indent=1)
     with open(os.path.join(folder, "corpus.md"), "w") as f:
         f.write(f"Measured at commit {commit} by `make corpus`.\n\n")
+        f.write("Support: the area (cm²) of faces steeper than 45° from vertical facing down, in "
+                "the print poses chosen / in the plain fitting poses of the same pieces. "
+                "Labels: debossed / skipped (no room).\n\n")
         f.write("| case | expect | scale | printer mm | exit | pieces (solids) | pins | "
-                "connectors | glued sections | verdict | wall s | peak MB |\n"
-                + "|---" * 12 + "|\n")
+                "connectors | glued sections | plates | support cm² | labels | verdict | "
+                "wall s | peak MB |\n" + "|---" * 15 + "|\n")
         for r in rows:
             solids = f" ({r['solids']})" if r.get("solids", 1) > 1 else ""
             result = "" if "problems" in r else f": {r['result'][:90]}"
             f.write(f"| {r['case']} | {r['expect']} | {r['scale']:g} | {r['printer']} | "
                     f"{r['exit']}{result} | {r.get('pieces', '–')}{solids} | "
                     f"{r.get('pins', '–')} | {r.get('connectors', '–')} | "
-                    f"{r.get('glued', '–')} | {r['verdict']} | {r['wall_s']:.1f} | "
+                    f"{r.get('glued', '–')} | {r.get('plates', '–')} | {support(r)} | "
+                    + (f"{r['labels']} / {r['labels_skipped']}" if "labels" in r else "–")
+                    + f" | {r['verdict']} | {r['wall_s']:.1f} | "
                     f"{r.get('tree_peak_mb', r['peak_mb']):.0f} |\n")
         problems = [(r["case"], p) for r in rows for p in r.get("problems", [])]
         if problems:

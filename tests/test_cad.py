@@ -161,12 +161,15 @@ def test_editing_the_source_and_recomputing_updates_the_pieces(doc):
     with_connectors = sum(features.Connector.volume_change(c)
                           for c in document.connectors_of(chop))
     assert with_connectors < 0              # sockets a clearance larger than their pegs
-    assert sum(p.Shape.Volume for p in pieces) == pytest.approx(450 * 60 * 60 + with_connectors,
-                                                                rel=1e-9)
+    labels = sum(p.LabelVolume for p in pieces)
+    assert labels > 0                       # every piece's number on its cut faces
+    assert sum(p.Shape.Volume for p in pieces) == pytest.approx(
+        450 * 60 * 60 + with_connectors - labels, rel=1e-9)
     box.Width = 80
     doc.recompute()
-    assert sum(p.Shape.Volume for p in pieces) == pytest.approx(450 * 80 * 60 + with_connectors,
-                                                                rel=1e-9)
+    labels = sum(p.LabelVolume for p in pieces)         # the wider face has room for more
+    assert sum(p.Shape.Volume for p in pieces) == pytest.approx(
+        450 * 80 * 60 + with_connectors - labels, rel=1e-9)
     assert all(p.FitsPrinter and not p.ConnectorIssues for p in pieces)
 
 
@@ -349,8 +352,8 @@ def test_a_source_occs_check_flags_is_cut_with_fuzzy_booleans(doc, App):
     assert len(pieces) == 3 and all(export.piece_valid(p) for p in pieces)
     assert export.volume_check(chop).ok
     # OCC's own volumes of B-spline pieces are off by 3e-4; integrated on a fine mesh they agree
-    assert sum(shapes.precise_volume(p.Shape) for p in pieces) == pytest.approx(
-        shapes.precise_volume(stretched), rel=1e-5)
+    assert sum(shapes.precise_volume(p.Shape) + p.LabelVolume for p in pieces) == \
+        pytest.approx(shapes.precise_volume(stretched), rel=1e-5)
 
 
 def test_a_box_as_tall_as_the_printer_is_cut_only_where_it_must_be(doc, App):

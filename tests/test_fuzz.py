@@ -494,7 +494,7 @@ def _check_solid(App, case, shape):
         # material loss shows in both (shapes.precise_volume)
         pieces_volumes = [shapes.volumes(p.Shape) for p in pieces if p.Shape.Solids]
         wanted = shapes.volumes(shape)
-        change = 0.0 if case.kind == "none" else export.expected_volume(chop) - source_volume
+        change = export.expected_volume(chop) - source_volume      # connectors and labels
         ok, error = shapes.volumes_add_up(pieces_volumes, wanted, VOLUME_RTOL, change)
         if not ok:
             total = np.sum(pieces_volumes, axis=0)

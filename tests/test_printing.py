@@ -136,3 +136,75 @@ def test_export_writes_plates_and_an_assembly_sheet(doc, tmp_path):
     assert [s["cut"] for s in steps] == [p.Label for p in reversed(document.planes_of(chop))]
     for step in steps:
         assert step["cut"] in html and sum(step["connectors"].values()) > 0
+
+
+def test_every_piece_is_labelled_on_its_cut_faces_clear_of_its_connectors(doc):
+    """The bar's pieces carry "1→2", "2→1" and "2→3", "3→2": each label is the volume it says
+    it takes out of its piece, 0.6 mm deep, MinWall clear of every connector; switching Labels
+    off gives the unlabelled pieces back."""
+    from ChopperWorkbench.cad import document
+    chop = chopped(doc)
+    pieces = document.pieces_of(chop)
+    notes = [[n.split(": ", 1)[1].split("'")[1] for n in p.LabelNotes] for p in pieces]
+    assert notes == [["1→2"], ["2→1", "2→3"], ["3→2"]]
+    assert not any("skipped" in n for p in pieces for n in p.LabelNotes)
+    labelled = {p.Name: (p.Shape.copy(), p.LabelVolume) for p in pieces}
+    chop.Labels = False
+    doc.recompute()
+    wall = chop.MinWall.Value
+    for p in pieces:
+        shape, volume = labelled[p.Name]
+        assert p.LabelVolume == 0 and volume > 5 * 5 * 0.6 * len(p.Cuts) * 0.3
+        removed = p.Shape.cut(shape)
+        assert removed.Volume == pytest.approx(volume, rel=1e-6)
+        assert p.Shape.Volume - shape.Volume == pytest.approx(volume, rel=1e-6)
+        # the cuts are x = 150, 300: every glyph is 0.6 mm deep along x, on a cut face
+        assert all(g.BoundBox.XLength == pytest.approx(0.6, abs=1e-6) for g in removed.Solids)
+        assert {round(g.BoundBox.XMin, 6) for g in removed.Solids} <= {149.4, 150, 299.4, 300}
+        for c in p.Connectors:
+            assert removed.distToShape(c.Shape)[0] >= wall - 1e-6, c.Label
+    chop.Labels = True
+    doc.recompute()
+    assert [p.LabelVolume for p in pieces] == pytest.approx(
+        [labelled[p.Name][1] for p in pieces], rel=1e-9)
+
+
+def test_a_face_without_room_gets_no_label_and_says_why(doc):
+    """A 12 mm-square rod cut in two: no 5 mm label fits beside its peg with MinWall: the
+    pieces are whole, the notes say why, the chop goes on."""
+    import Part
+    import trimesh
+    from ChopperWorkbench.cad import document
+    from ChopperWorkbench.core import connectors
+    from ChopperWorkbench.core.part import prepare_mesh
+    from ChopperWorkbench.core.plan import Plan
+    from ChopperWorkbench.core.search import SearchSettings
+    from test_joints import bar_plan
+    rod = doc.addObject("Part::Feature", "Rod")
+    rod.Shape = Part.makeBox(450, 12, 12)
+    mesh = trimesh.creation.box((450, 12, 12))
+    mesh.apply_translation((225, 6, 6))
+    plan = bar_plan()
+    joints = ConnectorSettings(kind="dowel")
+    layout = connectors.layout(prepare_mesh(mesh.vertices, mesh.faces), plan, joints,
+                               printer=PRINTER)
+    chop = document.build(doc, rod, plan, SearchSettings(printer=PRINTER), layout=layout,
+                          joints=joints)
+    pieces = document.pieces_of(chop)
+    assert isinstance(plan, Plan) and len(pieces) == 3
+    assert all("skipped: no room" in n for p in pieces for n in p.LabelNotes)
+    assert all(p.LabelVolume == 0 for p in pieces)
+
+
+def test_mesh_pieces_are_labelled_too(doc):
+    from ChopperWorkbench.cad import document, export
+    chop = chopped(doc, mesh=True)
+    pieces = document.pieces_of(chop)
+    labelled = [export.piece_volume(p) for p in pieces]
+    taken = [p.LabelVolume for p in pieces]
+    assert all(v > 0 for v in taken) and all(len(p.LabelNotes) == len(p.Cuts) for p in pieces)
+    assert export.volume_check(chop).ok
+    chop.Labels = False
+    doc.recompute()
+    assert [export.piece_volume(p) - v for p, v in zip(pieces, labelled)] == pytest.approx(
+        taken, rel=1e-6)

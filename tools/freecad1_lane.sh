@@ -10,7 +10,7 @@ set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 root=${FREECAD1_ROOT:-/var/tmp/chopper-trixie-root}
 mirror=${FREECAD1_MIRROR:-http://deb.debian.org/debian}
-packages="freecad-python3 freecad openscad xvfb python3-venv python3-dev make git"
+packages="freecad-python3 freecad openscad xvfb fonts-dejavu-core python3-venv python3-dev make git"
 stamp="$root/.chopper-root-ready"
 sudo=""
 [ "$(id -u)" = 0 ] || sudo=sudo

@@ -103,7 +103,8 @@ def check_solid(out, report):
             problems.append(f"{a.name} and {b.name} overlap by {common:.4g} mm³")
     # Two measurements of a solid's volume that fail differently (see shapes.precise_volume),
     # each within its error: real material loss shows in both.
-    change = sum(c.get("volume_change_mm3", 0.0) for c in report["connectors"])
+    change = (sum(c.get("volume_change_mm3", 0.0) for c in report["connectors"])
+              - sum(p.get("label_volume_mm3", 0.0) for p in report["pieces"]))
     whole = [report["input"].get("volume_occ_mm3", volume), volume,
              report["input"].get("volume_error_mm3", 0.0)]
     solids = [p for p in pieces if not p.entry.get("pin")]

@@ -134,10 +134,12 @@ def seam_marks(shape, face_of, avoid, prefer):
     return marks
 
 
-def build(doc, source_obj, plan, settings, avoid=(), prefer=(), layout=None, joints=None):
+def build(doc, source_obj, plan, settings, avoid=(), prefer=(), layout=None, joints=None,
+          labels=True):
     """Add the Chop, its planes, its pieces and (``layout``: a core.connectors.Layout made with
     ConnectorSettings ``joints``) its connectors for ``plan``, and recompute. Connectors whose
-    B-rep check fails are removed again and their components say why. Returns the Chop."""
+    B-rep check fails are removed again and their components say why; ``labels``: the pieces'
+    numbers debossed into their cut faces (the Chop's Labels). Returns the Chop."""
     added = []
     try:
         chop = _add(doc, added, "App::FeaturePython", "Chop", features.Chop)
@@ -153,6 +155,7 @@ def build(doc, source_obj, plan, settings, avoid=(), prefer=(), layout=None, joi
         chop.AvoidSeams = [(source_obj, list(avoid))] if avoid else []
         chop.PreferSeams = [(source_obj, list(prefer))] if prefer else []
         chop.Plan = json.dumps(plan.to_dict())
+        chop.Labels = bool(labels)
         if not is_mesh_object(source_obj):
             chop.BooleanFuzz = shapes.boolean_fuzz(source_obj.Shape)
         if joints is not None:

@@ -451,12 +451,14 @@ def piece_volume(piece):
 
 def expected_volume(chop):
     """Volume (mm³) the pieces together must hold: the input's, plus what the pegs add, minus
-    what their (slightly larger) sockets and any dowel holes take away."""
-    return source_volume(chop)[0] + _connector_change(chop)
+    what their (slightly larger) sockets, any dowel holes and the labels take away."""
+    return source_volume(chop)[0] + _volume_change(chop)
 
 
-def _connector_change(chop):
-    return sum(features.Connector.volume_change(c) for c in connectors_of(chop))
+def _volume_change(chop):
+    """What the connectors add (pegs less sockets and holes) less what the labels take."""
+    return (sum(features.Connector.volume_change(c) for c in connectors_of(chop))
+            - sum(p.LabelVolume for p in pieces_of(chop)))
 
 
 VOLUME_RTOL = 1e-4     # the pieces hold the input's volume and the connectors' change to this
@@ -470,11 +472,11 @@ def volume_check(chop, rtol=VOLUME_RTOL):
     if source.isDerivedFrom("Mesh::Feature"):
         parts = [piece_volume(p) for p in pieces_of(chop)]
         whole = source_volume(chop)[0]
-        expected = whole + _connector_change(chop)
+        expected = whole + _volume_change(chop)
         error = abs(sum(parts) - expected) / expected
         return shapes.Balance(error <= rtol, error, "mesh", whole, parts)
     return shapes.shapes_add_up([p.Shape for p in pieces_of(chop)], source.Shape, rtol,
-                                _connector_change(chop))
+                                _volume_change(chop))
 
 
 def source_volume(chop):
@@ -507,7 +509,8 @@ def report(chop, input_path, files, timings, extra=None, kind="document", scad=N
                        "print_rotation": features.Piece.print_rotation(piece).tolist(),
                        "print_extents_mm": [extents.x, extents.y, extents.z],
                        "fits": bool(piece.FitsPrinter),
-                       "valid": piece_valid(piece), **pose_of.get(piece.Name, {})})
+                       "valid": piece_valid(piece), "labels": list(piece.LabelNotes),
+                       "label_volume_mm3": piece.LabelVolume, **pose_of.get(piece.Name, {})})
     for pin in (c for c in connectors_of(chop) if c.Type == "Dowel"):
         pieces.append({**by_name.get(pin.Label, {"name": pin.Label}), "pin": True,
                        "volume_mm3": shapes.precise_volume(pin.Shape), "valid": pin.Shape.isValid(),

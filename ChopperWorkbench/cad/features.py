@@ -100,6 +100,9 @@ class Chop(Proxy):
         ("App::PropertyLength", "TipChamfer", "Connectors", "Chamfer on a peg's tip", 0.4, 0),
         ("App::PropertyLength", "MinWall", "Connectors", "Material required around every socket", 1.2, 0),
         ("App::PropertyInteger", "Seed", "Connectors", "Seed of the connector placement (annealing)", 0, 0),
+        ("App::PropertyBool", "Labels", "Labels", "Deboss each piece's number, and the number of the piece it joins (7→3), into its cut faces, clear of connectors and edges by MinWall", True, 0),
+        ("App::PropertyLength", "LabelHeight", "Labels", "Largest text height; a smaller face gets smaller text, down to 5 mm, else none (see each piece's LabelNotes)", 12.0, 0),
+        ("App::PropertyLength", "LabelDepth", "Labels", "How deep the labels are debossed", 0.6, 0),
         ("App::PropertyLength", "BooleanFuzz", "Result", "Fuzzy value of the booleans that cut the pieces: 0 (exact) unless OCC's check of the source flags it (shapes.boolean_fuzz)", 0.0, 1),
         ("App::PropertyString", "Plan", "Result", "The search's plan (JSON)", None, 1),
         ("App::PropertyString", "Sections", "Result", "Cross-section components and why any has no connector (JSON)", None, 1),
@@ -158,6 +161,9 @@ class Piece(Proxy):
         ("App::PropertyRotation", "PrintRotation", "Print", "Rotation that lays the piece on the printer", None, 1),
         ("App::PropertyLinkList", "Connectors", "Piece", "Connectors whose peg, socket or hole this piece carries", None, 1),
         ("App::PropertyStringList", "ConnectorIssues", "Piece", "Connectors that break MinWall on this piece (empty: all good)", None, 1),
+        ("App::PropertyStringList", "LabelNotes", "Labels", "Per cut face: the label debossed there and its height, or why there is none", None, 1),
+        ("App::PropertyFloat", "LabelVolume", "Labels", "Volume (mm³) the labels take out of the piece", 0.0, 2),
+        ("App::PropertyString", "LabelOutlines", "Labels", "The labels' outlines and planes (JSON: cad.labels.label_piece)", "", 2),
     )
 
     def execute(self, obj):
@@ -165,11 +171,27 @@ class Piece(Proxy):
         raw = shapes.cut_piece(obj.Chop.Source.Shape, self.steps(obj), fuzz)
         shape, issues = Connector.apply(raw, obj, obj.Connectors, fuzz)
         obj.ConnectorIssues = issues
+        shape = self.labelled(obj, shape)
         # FreeCAD puts a feature's Placement on the shape it is given: give it the shape's own
         # (an uncut piece keeps the source's placement; cut ones come out of OCC placed already).
         obj.Placement = shape.Placement
         obj.Shape = shape
         self.set_pose(obj, shapes.print_pose(shape, Chop.printer(obj.Chop), self.known_frames(obj)))
+
+    @staticmethod
+    def labelled(obj, shape, mesh=None):
+        """The shape (or trimesh ``mesh``) with the Chop's labels debossed, when Labels is on;
+        records LabelNotes and LabelVolume."""
+        chop = obj.Chop
+        if not getattr(chop, "Labels", False):
+            obj.LabelNotes, obj.LabelVolume, obj.LabelOutlines = [], 0.0, ""
+            return mesh if mesh is not None else shape
+        from . import labels
+        result, notes, removed, placed = labels.label_piece(
+            obj, shape, mesh, chop.LabelHeight.Value, chop.LabelDepth.Value)
+        obj.LabelNotes, obj.LabelVolume = notes, removed
+        obj.LabelOutlines = json.dumps(placed) if placed else ""
+        return result
 
     @staticmethod
     def steps(obj):
@@ -305,6 +327,7 @@ class MeshPiece(Piece):
             [(t[2], m) for (_, _, _, t), m in zip(tools, matrices)])
         obj.ConnectorIssues = [_issue(c, t[3], size, volume) for (c, _, size, t), (volume, total)
                                in zip(tools, outside) if volume > 1e-4 * total]
+        piece = self.labelled(obj, None, piece)
         obj.Mesh = meshes.to_freecad(piece)
         self.set_pose(obj, obb.print_pose(piece.vertices, Chop.printer(obj.Chop),
                                           self.known_frames(obj)))

@@ -9,6 +9,7 @@ model is the user's .scad (included, with the -D values it was chopped with) or,
 input, the STL of it written beside chop.scad. The connector modules mirror core/joints.py
 (its constants are written from there); tests/test_openscad.py renders them against it."""
 
+import json
 import math
 import os
 import re
@@ -196,6 +197,8 @@ def _piece(chop, k, piece):
         else:
             shape = "groove" if c.Type == "Key" else "socket"
             takes.append(f"{placed} {shape}({size_only});{remark}")
+    for label in json.loads(piece.LabelOutlines) if piece.LabelOutlines else ():
+        takes.append(_label(label))
     title = f"// Part {k}: {piece.Label}, the model on " + ", ".join(cuts)
     if joined:
         title += "\n// joined to " + ", ".join(dict.fromkeys(joined))
@@ -209,6 +212,28 @@ def _piece(chop, k, piece):
     if takes:
         body = _block("difference()", body + takes)
     return title + f"\nmodule part_{k}() {{\n" + "\n".join("    " + line for line in body) + "\n}\n"
+
+
+def _label(label):
+    """A debossed label as the piece has it: its outline (rings as in cad.labels) extruded from
+    its depth below the cut face to a little above, in the face's frame."""
+    origin, u, v, n = (np.asarray(a, float) for a in label["frame"])
+    matrix = [[u[i], v[i], n[i], origin[i]] for i in range(3)] + [[0, 0, 0, 1]]
+    polygons = []
+    for rings in label["polygons"]:
+        points, paths = [], []
+        for ring in rings:
+            paths.append(list(range(len(points), len(points) + len(ring))))
+            points += ring
+        polygons.append(f"polygon({_matrix(points)}, {paths});")
+    shapes = " ".join(polygons)
+    return (f"multmatrix({_matrix(matrix)}) translate([0, 0, {_num(-label['depth'])}]) "
+            f"linear_extrude({_num(label['depth'] + label['lift'])}) {{ {shapes} }}"
+            f"   // label {label['text']}")
+
+
+def _matrix(rows):
+    return "[" + ", ".join(_vector(row) for row in rows) + "]"
 
 
 def _block(head, lines):
