@@ -202,9 +202,11 @@ def test_mesh_pieces_are_labelled_too(doc):
     pieces = document.pieces_of(chop)
     labelled = [export.piece_volume(p) for p in pieces]
     taken = [p.LabelVolume for p in pieces]
-    assert all(v > 0 for v in taken) and all(len(p.LabelNotes) == len(p.Cuts) for p in pieces)
+    notes = [[n.split(": ", 1)[1].split("'")[1] for n in p.LabelNotes] for p in pieces]
+    assert notes == [["1→2"], ["2→1", "2→3"], ["3→2"]] and all(v > 0 for v in taken)
     assert export.volume_check(chop).ok
     chop.Labels = False
     doc.recompute()
+    # two runs of manifold3d's booleans on a 900 cm³ piece agree to ~1e-9 of it
     assert [export.piece_volume(p) - v for p, v in zip(pieces, labelled)] == pytest.approx(
-        taken, rel=1e-6)
+        taken, abs=1e-8 * max(labelled))

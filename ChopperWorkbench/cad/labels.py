@@ -381,11 +381,12 @@ def label_piece(piece, shape, mesh=None, height=MAX_HEIGHT_MM, depth=DEPTH_MM):
             if behind < outline.area * (depth + wall) * (1 - 1e-3):
                 raise LabelSkipped(f"less than {depth:g} + {wall:g} mm (MinWall) of material "
                                    "behind the cut face")
-            if mesh is not None:
-                mesh = deboss_mesh(mesh, normal, offset, outline, depth)
+            if mesh is not None:    # manifold3d rounds the outline (Clipper2): measure it
+                before, mesh = mesh.volume, deboss_mesh(mesh, normal, offset, outline, depth)
+                removed += before - mesh.volume
             else:
                 shape = deboss_solid(shape, normal, offset, outline, depth)
-            removed += outline.area * depth
+                removed += outline.area * depth
             notes.append(f"{plane.Label}: '{text}' {size:.1f} mm")
             placed.append({"text": text, "depth": depth, "lift": _LIFT,
                            "frame": [list(map(float, a)) for a in plane_frame(normal, offset)],
