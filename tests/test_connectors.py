@@ -6,7 +6,7 @@ import pytest
 import shapely
 import trimesh
 
-from ChopperWorkbench.core import anneal, connectors
+from ChopperWorkbench.core import anneal, connectors, meshcut
 from ChopperWorkbench.core.connectors import ConnectorSettings
 from ChopperWorkbench.core.part import prepare_mesh
 from ChopperWorkbench.core.plan import Cut, Plan
@@ -337,7 +337,7 @@ def test_keys_of_two_cuts_together_do_not_push_a_piece_past_the_printer():
                 [1, 3, 4], print_frames={leaf: np.eye(3) for leaf in (1, 3, 4)})
     settings = ConnectorSettings(radius=5.0, min_radius=5.0)
     printer = np.array([250.0, 210.0, 220.0])
-    boxes = connectors._leaf_boxes(board, plan)
+    boxes = connectors._leaf_boxes(meshcut.cut_pieces(board, plan), plan)
     middle = 3                                        # between x = -121.5 and 121.5
     components = [Component(0, 1, 2, 1000.0, np.array([-121.5, 0, 0]), 1.0, "key"),
                   Component(1, 3, 4, 1000.0, np.array([121.5, 0, 0]), 1.0, "key")]
@@ -352,3 +352,32 @@ def test_keys_of_two_cuts_together_do_not_push_a_piece_past_the_printer():
     assert connectors._grown_theta(boxes[middle], kept, settings, printer) == 1
     (lost,) = [c for c in components if c.reason]
     assert "too big for the printer" in lost.reason
+
+
+def test_pegs_turn_round_when_they_leave_a_piece_nothing_to_lie_on():
+    """A dome cut at z = 50: the cap's only flat face is its cut face. Pegs standing out of it
+    leave the cap nothing to print on (a peg on the bed face cannot print); turned round, the
+    ring carries them pointing up from its base and the cap lies on its cut face, sockets down.
+    layout() never leaves the pegs on the cap."""
+    from dataclasses import replace
+    from ChopperWorkbench.core import printpose
+    ball = trimesh.creation.icosphere(subdivisions=4, radius=100)
+    dome = trimesh.intersections.slice_mesh_plane(ball, (0, 0, 1), (0, 0, 0), cap=True)
+    plan = Plan([Cut(0, (0.0, 0.0, 1.0), 50.0, 1, 2)], [1, 2],
+                print_frames={1: np.eye(3), 2: np.eye(3)})
+    printer = np.array([250.0, 250.0, 250.0])
+    settings = ConnectorSettings()
+    mesh = prepare_mesh(dome.vertices, dome.faces)
+    placed = connectors.layout(mesh, plan, settings, printer=printer)
+    assert placed.connectors and all(j.male == 1 for j in placed.connectors)   # ring: below
+    pieces = meshcut.cut_pieces(mesh, plan)
+    boxes = connectors._leaf_boxes(pieces, plan)
+    on_cap = [replace(j, male=2, female=1, axis=-j.axis) for j in placed.connectors]
+    assert not connectors._stands(plan, 2, pieces[2], on_cap, printer)
+    turned = connectors._room_to_stand(plan, on_cap, [True] * len(on_cap), pieces, boxes,
+                                       printer, settings)
+    assert all(j.male == 1 and j.axis[2] > 0 for j in turned)
+    assert connectors._stands(plan, 2, pieces[2], turned, printer)
+    ring = printpose.best_pose(pieces[1].vertices, pieces[1].faces, printer,
+                               [j.axis for j in turned])
+    assert ring.flat and not ring.on_peg and ring.down[2] < -0.99    # on its base, pegs up

@@ -202,7 +202,7 @@ def test_write_plates_refuses_a_mesh_off_the_origin(tmp_path):
 
 
 def test_trimesh_reads_the_plate_3mf(tmp_path):
-    pytest.importorskip("lxml")     # trimesh's 3MF loader needs it; the project does not
+    import lxml  # noqa: F401  (trimesh's 3MF reader needs it: a test dependency)
     meshes = [box_at_origin((30, 20, 10)), box_at_origin((25, 25, 25))]
     report = write_plates(str(tmp_path), meshes, (100, 100), names=["one", "two"])
     scene = trimesh.load(os.path.join(tmp_path, report[0]["3mf"]))

@@ -229,8 +229,11 @@ def layout(mesh, plan, settings, printer=None, field=None, margin=0.0):
         from .fields import connector_field
         room = settings.search_room()      # the field the search used: same socket and wall
         field = connector_field(mesh, room["connector_radius"], room["min_wall"])
-    boxes = (_leaf_boxes(mesh, plan) if printer is not None and settings.kind != "dowel"
-             else None)
+    leaf_meshes = None
+    if printer is not None and settings.kind != "dowel":
+        from . import meshcut
+        leaf_meshes = meshcut.cut_pieces(mesh, plan)
+    boxes = None if leaf_meshes is None else _leaf_boxes(leaf_meshes, plan)
     levels = _Levels(mesh, plan)
     sites = [_sites(plan, c, settings, field, levels, margin, boxes, printer) for c in components]
     sited = time.perf_counter()
@@ -256,6 +259,8 @@ def layout(mesh, plan, settings, printer=None, field=None, margin=0.0):
         connectors = _fit_pegs(plan, connectors, dowel_room, components, boxes, printer,
                                settings)
         connectors = _without_interference(connectors, settings)
+        connectors = _room_to_stand(plan, connectors, dowel_room, leaf_meshes, boxes, printer,
+                                    settings, (positions, both_sides, owner))
     def unblock(connectors):
         connectors = _unblocked(plan, components, connectors, settings,
                                 lambda c, below: _sites(plan, c, settings, field, levels, margin,
@@ -330,6 +335,13 @@ def _unblocked(plan, components, connectors, settings, sites_below):
                                              directions[best]))
                 break
     return connectors
+
+
+@dataclass
+class _Sized:
+    """What _clear_sites reads of a component: the size and kind of its connectors."""
+    scale: float
+    kind: str
 
 
 def _clear_sites(positions, axes, component, connectors, settings):
@@ -653,6 +665,91 @@ def _fit_pegs(plan, connectors, dowel_room, components, boxes, printer, settings
                                 "printer, and a dowel's holes have no room")
 
 
+def _stands(plan, leaf, piece, connectors, printer):
+    """Whether the piece (its mesh) has a flat face to lie on with none of its pegs or keys
+    pointing at the bed (core.printpose): a peg on the bed face cannot print."""
+    from . import printpose
+    pegs = [j.axis for j in connectors if j.kind in STANDING and j.male == leaf]
+    if not pegs:
+        return True
+    cuts = []
+    for k, side in plan.path(leaf):
+        sign = 1.0 if side == BELOW else -1.0       # below keeps n·x ≤ d: out of it is +n
+        normal = _normal(plan, k)
+        cuts.append((sign * normal, sign * plan.cuts[k].offset))
+    pose = printpose.best_pose(piece.vertices, piece.faces, printer, pegs, cuts)
+    return pose.flat and not pose.on_peg
+
+
+def _room_to_stand(plan, connectors, dowel_room, pieces, boxes, printer, settings, sites=None):
+    """Pegs pointing out of every face a piece could lie on leave it nothing to print on: for
+    such a piece, turn the pegs of one of its components round (the peg on the other piece,
+    the socket here). A connector whose site has no room for a socket on this side moves to the
+    nearest of the component's sites that has (``sites``: positions (s, 3), room on both sides
+    (s,) and component (s,) of every site) and meets no other connector. Done where the other
+    piece still has a face to lie on and fits the printer with its pegs, and no new pair of
+    connectors meets. Returns the connectors."""
+    from dataclasses import replace
+    room = {id(j): r for j, r in zip(connectors, dowel_room)}
+
+    def turned_round(own, others):
+        """The component's connectors turned round, moved where they must; None if one cannot."""
+        out = []
+        for j in own:
+            if room.get(id(j)):
+                out.append(replace(j, male=j.female, female=j.male, axis=-j.axis))
+                continue
+            if sites is None:
+                return None
+            positions, both, owner = sites
+            free = np.flatnonzero((owner == j.component) & both)
+            if not len(free):
+                return None
+            free = free[np.argsort(np.linalg.norm(positions[free] - j.position, axis=1))]
+            axes = np.tile(-j.axis, (len(free), 1))
+            clear = _clear_sites(positions[free], axes, _Sized(j.scale, j.kind),
+                                 others + out, settings)
+            if not clear.any():
+                return None
+            out.append(replace(j, position=positions[free[np.argmax(clear)]], male=j.female,
+                               female=j.male, axis=-j.axis))
+        return out
+
+    def meets(joints):
+        if len(joints) < 2:
+            return 0
+        reach, envelope = _reach_and_envelope(np.array([j.scale for j in joints]),
+                                              np.array([j.kind for j in joints], object),
+                                              settings)
+        return len(interfering_pairs(np.array([j.position for j in joints]),
+                                     np.array([j.axis for j in joints]), reach, envelope))
+
+    for leaf in plan.leaves:
+        if _stands(plan, leaf, pieces[leaf], connectors, printer):
+            continue
+        for k in sorted({j.component for j in connectors if j.male == leaf}):
+            own = [j for j in connectors if j.component == k]
+            if not all(j.kind == "pentagon" and j.male == leaf for j in own):
+                continue
+            others = [j for j in connectors if j.component != k]
+            round_ = turned_round(own, others)
+            if round_ is None:
+                continue
+            other = own[0].female
+            turned = {id(j): t for j, t in zip(own, round_)}
+            flipped = [turned.get(id(j), j) for j in connectors]
+            pegs = [j for j in flipped if j.kind in STANDING and j.male == other]
+            if (_grown_theta(boxes[other], pegs, settings, printer) <= 1
+                    and meets(flipped) <= meets(connectors)
+                    and _stands(plan, leaf, pieces[leaf], flipped, printer)
+                    and _stands(plan, other, pieces[other], flipped, printer)):
+                for j in own:
+                    room[id(turned[id(j)])] = True
+                connectors = flipped
+                break
+    return connectors
+
+
 def _without_interference(connectors, settings):
     """The connectors less any that meets an earlier one (a peg turned into a dowel reaches
     into the other piece too, where the annealing did not look)."""
@@ -754,12 +851,12 @@ def _inscribed_radius(polygon):
     return float(polygon.boundary.distance(centre))
 
 
-def _leaf_boxes(mesh, plan):
+def _leaf_boxes(pieces, plan):
     """{leaf: (frame (3, 3), low (3,), high (3,))}: each piece's box in the frame the search
-    fitted it in."""
-    from . import meshcut, obb
+    fitted it in; ``pieces``: {leaf: trimesh} (meshcut.cut_pieces)."""
+    from . import obb
     boxes = {}
-    for leaf, piece in meshcut.cut_pieces(mesh, plan).items():
+    for leaf, piece in pieces.items():
         frame = plan.print_frames.get(leaf)
         if frame is None:
             frame = obb.minimum_obb_frame(piece.vertices)
