@@ -324,7 +324,7 @@ def test_preferences_page_saves_and_loads_parameters(gui):
 def test_offsets_are_computed_from_the_document_headless(doc):
     from ChopperWorkbench.core.connectors import ConnectorSettings
     from ChopperWorkbench.cad import printing
-    from ChopperWorkbench.gui import explode, selection
+    from ChopperWorkbench.gui import selection
     from test_export import chop_bar
     chop = chop_bar(doc, ConnectorSettings(kind="dowel"))
     d = 0.25 * DIAGONAL

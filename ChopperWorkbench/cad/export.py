@@ -14,8 +14,6 @@ import tempfile
 import time
 import zipfile
 
-import numpy as np
-
 import FreeCAD as App
 import Import
 import MeshPart

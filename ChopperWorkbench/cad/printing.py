@@ -1,20 +1,18 @@
 """Print-ready output of a recomputed chop: each piece's print pose (core.printpose), the plates
 the pieces are packed onto (core.plates) and the assembly sheet (core.assembly_sheet)."""
 
+import functools
 import os
 
 import numpy as np
 
-import FreeCAD as App
 import MeshPart
 
 from ..core import printpose
 from . import features, shapes
 from .document import connectors_of, pieces_of, planes_of, sections_of
 
-STL_DEFLECTION_MM = 0.05      # the plates' meshes: as fine as the pieces' own STL files
 PLATE_SPACING_MM, PLATE_MARGIN_MM = 5.0, 5.0
-Z = App.Vector(0, 0, 1)
 
 
 def pins_of(chop):
@@ -42,7 +40,7 @@ def cut_faces(piece):
 
 def peg_directions(piece):
     """(k, 3): the directions the pegs and keys this piece carries point out of it."""
-    return np.array([list(features.Connector.placement(c).Rotation.multVec(Z))
+    return np.array([list(features.Connector.placement(c).Rotation.multVec(features.Z))
                      for c in piece.Connectors if c.Type in ("Pentagon", "Key")
                      and features.Connector.role(c, piece) == "male"], float).reshape(-1, 3)
 
@@ -71,7 +69,6 @@ def print_poses(chop, overhang_deg=printpose.OVERHANG_DEG):
     least support, a cut face where as good) and dowel pin (upright: its round section prints
     without support), in export order."""
     printer = features.Chop.printer(chop)
-    planes = planes_of(chop)
     chosen = []
     for piece in pieces_of(chop):
         deflection = None if isinstance(piece.Proxy, features.MeshPiece) \
@@ -79,19 +76,15 @@ def print_poses(chop, overhang_deg=printpose.OVERHANG_DEG):
         vertices, faces, face_of = piece_triangles(piece, deflection)
         cuts = cut_faces(piece)
         plain_rotation = features.Piece.print_rotation(piece)
-        measure = None
-        if deflection is not None:
-            def measure(rotation, shape=piece.Shape, v=vertices, d=deflection):
-                low, high = shapes.rotated_box(shape, rotation, v, d)
-                return high - low
+        measure = None if deflection is None else functools.partial(
+            _extents, piece.Shape, vertices, deflection)
         pose = printpose.best_pose(vertices, faces, printer, peg_directions(piece), cuts,
                                    [plain_rotation], measure, overhang_deg)
         tri = printpose.Triangles(vertices, faces)
         plain = printpose.evaluate(tri, plain_rotation, overhang_deg=overhang_deg)
         bed_face = None
         if face_of is not None and pose.contact_mm2 > 0:
-            on_bed = _on_bed(tri, pose)
-            names, weights = np.unique(face_of[on_bed], return_counts=True)
+            names, weights = np.unique(face_of[pose.on_bed], return_counts=True)
             bed_face = f"Face{int(names[np.argmax(weights)]) + 1}"
         cut_label = None if pose.cut is None else piece.Cuts[pose.cut].Label
         chosen.append(PrintPose(piece, pose, plain, bed_face, cut_label))
@@ -104,10 +97,10 @@ def print_poses(chop, overhang_deg=printpose.OVERHANG_DEG):
     return chosen
 
 
-def _on_bed(tri, pose):
-    heights = tri.vertices @ pose.down
-    low = heights >= heights.max() - tri.bed_tolerance
-    return low[tri.faces].all(axis=1) & (tri.normals @ pose.down > np.cos(np.radians(1.0)))
+def _extents(shape, vertices, deflection, rotation):
+    """(3,) the B-rep's extents turned by ``rotation`` (shapes.rotated_box)."""
+    low, high = shapes.rotated_box(shape, rotation, vertices, deflection)
+    return high - low
 
 
 def print_transform(obj, rotation):
@@ -128,6 +121,7 @@ def print_mesh(obj, matrix):
     """The object's triangles (trimesh) moved by ``matrix`` and onto z = 0 exactly (a solid's
     chords may sit inside its box)."""
     from . import meshes
+    from .export import STL_DEFLECTION_MM       # as fine as the pieces' own STL files
     if isinstance(obj.Proxy, features.MeshPiece):
         mesh = meshes.to_trimesh(obj.Mesh)
     else:

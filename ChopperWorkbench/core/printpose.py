@@ -29,7 +29,8 @@ class Pose:
     on the bed; cut: index of the cut face on the bed (into the ``cuts`` given), or None;
     support_mm2: area of the faces that need support (steeper than OVERHANG_DEG from vertical,
     facing down, not on the bed); overhang_max_deg: the steepest downward face not on the bed
-    (0: none faces down); extents: (3,) mm on the printer; fits; on_peg: a peg points down."""
+    (0: none faces down); extents: (3,) mm on the printer; fits; on_peg: a peg points down;
+    flat: the contact is a face, not a point or an edge."""
     rotation: np.ndarray
     down: np.ndarray
     contact_mm2: float
@@ -39,7 +40,8 @@ class Pose:
     extents: np.ndarray
     fits: bool
     on_peg: bool
-    flat: bool = field(default=True)
+    flat: bool = True
+    on_bed: np.ndarray = field(default=None, repr=False)     # (m,) the triangles on the bed
 
 
 class Triangles:
@@ -100,7 +102,7 @@ def evaluate(tri, rotation, pegs=(), cuts=(), overhang_deg=OVERHANG_DEG, extents
     extents = np.asarray(extents, float)
     fits = printer is None or bool(np.all(extents <= np.asarray(printer, float) + 1e-6))
     return Pose(rotation, down, contact, cut, float(tri.areas[steep].sum()), overhang, extents,
-                fits, on_peg, contact >= FLAT_FRACTION * tri.total_area)
+                fits, on_peg, contact >= FLAT_FRACTION * tri.total_area, on_bed)
 
 
 def candidate_downs(tri, cuts=(), frames=()):
