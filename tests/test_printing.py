@@ -210,3 +210,17 @@ def test_mesh_pieces_are_labelled_too(doc):
     # two runs of manifold3d's booleans on a 900 cm³ piece agree to ~1e-9 of it
     assert [export.piece_volume(p) - v for p, v in zip(pieces, labelled)] == pytest.approx(
         taken, abs=1e-8 * max(labelled))
+
+
+def test_a_label_needs_min_wall_of_material_behind_it(App):
+    """A box whose cut face (x = 100) has a hollow 1 mm behind it: a label 0.6 mm deep there would
+    leave 0.4 mm; solid_behind says no, and yes on the same box without the hollow."""
+    import Part
+    from ChopperWorkbench.cad import labels
+    block = Part.makeBox(100, 60, 40)
+    hollow = block.cut(Part.makeBox(1.0, 56, 36, App.Vector(98.0, 2, 2)))
+    region = labels.cut_face_region(block, (1, 0, 0), 100.0)
+    outline, _ = labels.place(region, [], "12", 1.2)
+    assert labels.solid_behind(block, (1, 0, 0), 100.0, outline, 0.6, 1.2)
+    assert not labels.solid_behind(hollow, (1, 0, 0), 100.0, outline, 0.6, 1.2)
+    assert labels.solid_behind(hollow, (1, 0, 0), 100.0, outline, 0.6, 0.3)   # 0.4 mm is left

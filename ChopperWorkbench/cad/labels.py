@@ -268,22 +268,36 @@ def _polygons(outline):
     return list(getattr(outline, "geoms", [outline]))
 
 
-def deboss_solid(shape, normal, offset, outline, depth=DEPTH_MM):
-    """The solid `shape` with the placed outline (from `place`) cut `depth` into it from the
-    plane (into the piece, i.e. along −normal). Exact B-rep: faces from the outline's rings on
-    the plane (lifted clear of it), extruded along −normal, one cut. Returns the new shape (the
-    solid itself when the cut leaves one); raises LabelSkipped if OCC's result is not valid."""
+def _prisms(normal, offset, outline, top, bottom):
+    """The outline's polygons as prisms from ``top`` to ``bottom`` (mm along the outward normal,
+    from the plane): exact B-rep, faces from the rings, extruded."""
     origin, u, v, n = plane_frame(normal, offset)
-    start = origin + _LIFT * n
+    start = origin + top * n
 
     def wire(ring):
         points = [App.Vector(*(start + x * u + y * v)) for x, y in np.asarray(ring.coords)]
         return Part.makePolygon(points[:-1] + points[:1])
 
-    push = App.Vector(*(-(depth + _LIFT) * n))
-    tools = [Part.Face([wire(p.exterior)] + [wire(r) for r in p.interiors],
-                       "Part::FaceMakerBullseye").extrude(push) for p in _polygons(outline)]
-    result = shape.cut(tools)
+    push = App.Vector(*((bottom - top) * n))
+    return [Part.Face([wire(p.exterior)] + [wire(r) for r in p.interiors],
+                      "Part::FaceMakerBullseye").extrude(push) for p in _polygons(outline)]
+
+
+def solid_behind(shape, normal, offset, outline, depth, wall):
+    """Whether the solid holds ``wall`` mm of material all the way behind a label ``depth`` deep:
+    the slab under the label lies wholly in it (a common of the small slab: a third of the
+    time of cutting the piece)."""
+    slab = _prisms(normal, offset, outline, -depth, -depth - wall)
+    inside = shape.common(slab).Volume
+    return inside >= (1 - 1e-3) * sum(s.Volume for s in slab)
+
+
+def deboss_solid(shape, normal, offset, outline, depth=DEPTH_MM):
+    """The solid `shape` with the placed outline (from `place`) cut `depth` into it from the
+    plane (into the piece, i.e. along −normal). Exact B-rep: faces from the outline's rings on
+    the plane (lifted clear of it), extruded along −normal, one cut. Returns the new shape (the
+    solid itself when the cut leaves one); raises LabelSkipped if OCC's result is not valid."""
+    result = shape.cut(_prisms(normal, offset, outline, _LIFT, -depth))
     if len(result.Solids) == 1:
         result = result.Solids[0]
     if not result.isValid():
@@ -374,11 +388,10 @@ def label_piece(piece, shape, mesh=None, height=MAX_HEIGHT_MM, depth=DEPTH_MM):
             # the wall behind: a tool MinWall deeper must lie wholly in the material
             if mesh is not None:
                 deeper = deboss_mesh(mesh, normal, offset, outline, depth + wall)
-                behind = mesh.volume - deeper.volume
+                thick = mesh.volume - deeper.volume >= outline.area * (depth + wall) * (1 - 1e-3)
             else:
-                deeper = deboss_solid(shape, normal, offset, outline, depth + wall)
-                behind = shape.Volume - deeper.Volume
-            if behind < outline.area * (depth + wall) * (1 - 1e-3):
+                thick = solid_behind(shape, normal, offset, outline, depth, wall)
+            if not thick:
                 raise LabelSkipped(f"less than {depth:g} + {wall:g} mm (MinWall) of material "
                                    "behind the cut face")
             if mesh is not None:    # manifold3d rounds the outline (Clipper2): measure it

@@ -48,9 +48,10 @@ def peg_directions(piece):
 class PrintPose:
     """An object's chosen pose (a printpose.Pose, .pose) with what the report says of it."""
 
-    def __init__(self, obj, pose, plain, bed_face, cut_label):
+    def __init__(self, obj, pose, plain, bed_face, cut_label, triangles):
         self.obj, self.pose, self.plain = obj, pose, plain
         self.bed_face, self.cut_label = bed_face, cut_label
+        self.triangles = triangles          # (vertices, faces) the pose was chosen on
 
     def to_dict(self):
         pose = self.pose
@@ -60,8 +61,9 @@ class PrintPose:
                 "support_area_mm2": pose.support_mm2, "overhang_max_deg": pose.overhang_max_deg,
                 "extents_mm": pose.extents.tolist(), "fits": pose.fits,
                 "plain_pose_support_area_mm2": self.plain.support_mm2,
-                **({} if pose.flat else {"note": "no pose that fits has a flat face on the bed: "
-                                                 "the least support is used"})}
+                "plain_pose_on_a_peg": self.plain.on_peg,
+                **({} if pose.flat else {"note": "no flat face on the bed: every pose with one "
+                                                 "needs more support (or stands on a peg)"})}
 
 
 def print_poses(chop, overhang_deg=printpose.OVERHANG_DEG):
@@ -81,19 +83,19 @@ def print_poses(chop, overhang_deg=printpose.OVERHANG_DEG):
         pose = printpose.best_pose(vertices, faces, printer, peg_directions(piece), cuts,
                                    [plain_rotation], measure, overhang_deg)
         tri = printpose.Triangles(vertices, faces)
-        plain = printpose.evaluate(tri, plain_rotation, overhang_deg=overhang_deg)
+        plain = printpose.evaluate(tri, plain_rotation, peg_directions(piece), cuts, overhang_deg)
         bed_face = None
         if face_of is not None and pose.contact_mm2 > 0:
             names, weights = np.unique(face_of[pose.on_bed], return_counts=True)
             bed_face = f"Face{int(names[np.argmax(weights)]) + 1}"
         cut_label = None if pose.cut is None else piece.Cuts[pose.cut].Label
-        chosen.append(PrintPose(piece, pose, plain, bed_face, cut_label))
+        chosen.append(PrintPose(piece, pose, plain, bed_face, cut_label, (vertices, faces)))
     for pin in pins_of(chop):
         vertices, faces, _ = piece_triangles(pin)
         turn = np.array(pin.Placement.Rotation.toMatrix().A, float).reshape(4, 4)[:3, :3]
         tri = printpose.Triangles(vertices, faces)
         pose = printpose.evaluate(tri, turn.T, overhang_deg=overhang_deg, printer=printer)
-        chosen.append(PrintPose(pin, pose, pose, None, None))
+        chosen.append(PrintPose(pin, pose, pose, None, None, (vertices, faces)))
     return chosen
 
 
@@ -154,6 +156,7 @@ def support_summary(poses, overhang_deg=printpose.OVERHANG_DEG):
             "plain_pose_support_area_mm2": sum(p.plain.support_mm2 for p in pieces),
             "pieces_on_a_flat_face": sum(p.pose.flat for p in pieces),
             "pieces_on_a_cut_face": sum(p.pose.cut is not None for p in pieces),
+            "plain_poses_on_a_peg": sum(p.plain.on_peg for p in pieces),
             "pieces": len(pieces)}
 
 
@@ -212,17 +215,19 @@ def assembly_steps(chop, sections):
     return steps
 
 
-def write_assembly_sheet(chop, folder, sections, title):
-    """assembly.svg and assembly.html in ``folder``: the exploded pieces with their numbers and
-    the table of assembly_steps. Returns the report's "assembly" entry."""
+def write_assembly_sheet(chop, folder, poses, title):
+    """assembly.svg and assembly.html in ``folder``: the exploded pieces (their triangles from
+    ``poses``) with their numbers and the table of assembly_steps. Returns the report's
+    "assembly" entry."""
     from ..core import assembly_sheet
     moved = explode_offsets(chop)
+    triangles = {p.obj.Name: p.triangles for p in poses}
     pieces = []
     for number, piece in enumerate(pieces_of(chop), 1):
-        vertices, faces, _ = piece_triangles(piece)
+        vertices, faces = triangles[piece.Name]
         pieces.append({"number": number, "label": piece.Label, "vertices": vertices,
                        "faces": faces, "offset": moved[piece.Name]})
-    steps = assembly_steps(chop, sections)
+    steps = assembly_steps(chop, sections_of(chop))
     svg, html = assembly_sheet.write_sheet(folder, pieces, steps, title)
     return {"svg": svg, "html": html, "steps": steps}
 
@@ -231,4 +236,4 @@ def write_print_ready(chop, folder, poses, title):
     """The plates (folder/plates) and the assembly sheet of a chop whose pieces are in
     ``poses``; returns the report's "plates" and "assembly" entries."""
     return {"plates": write_plates(chop, os.path.join(folder, "plates"), poses),
-            "assembly": write_assembly_sheet(chop, folder, sections_of(chop), title)}
+            "assembly": write_assembly_sheet(chop, folder, poses, title)}

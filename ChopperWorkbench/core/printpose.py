@@ -16,9 +16,10 @@ OVERHANG_DEG = 45.0     # faces leaning out more than this from vertical, facing
 # A peg pointing down more than this below horizontal would stand on the bed or need support.
 PEG_DOWN_DEG = 15.0
 HULL_DIRECTIONS = 32    # the largest convex-hull facets tried as the face on the bed
-# Support areas within this of the least (mm², or this fraction of the piece's area) count as
-# equal: then a cut face on the bed, and then a larger face, win.
-SUPPORT_TIE_MM2, SUPPORT_TIE_FRACTION = 1.0, 1e-3
+# Support areas within this of the least count as equal: then a flat face on the bed, a cut
+# face, a larger face win. mm², fraction of the piece's area (round-off), fraction of the least
+# support (a flat face down is worth that much more support: it holds the piece to the bed).
+SUPPORT_TIE_MM2, SUPPORT_TIE_FRACTION, FLAT_WORTH = 1.0, 1e-3, 0.1
 FLAT_FRACTION = 0.002   # a bed contact below this fraction of the piece's area is not a flat face
 
 
@@ -139,10 +140,11 @@ def best_pose(vertices, faces, printer, pegs=(), cuts=(), rotations=(), measure=
     """The Pose to print the piece in. Candidates: each of candidate_downs (with ``rotations``'
     axes: the pose the search fitted it in) with its in-plane turn and that turn swapped, and the
     ``rotations`` themselves. Of those that fit (``measure(rotation)``: the real extents, checked
-    for the chosen one only; default the triangles'), prefer in order: not standing on a peg, a
-    flat face on the bed, the least support (within SUPPORT_TIE_* of the least counts as equal),
-    a cut face on the bed, the larger face on the bed. When nothing fits (cannot happen for a
-    piece the chop made) the least oversize pose is returned, fits False."""
+    for the chosen one only; default the triangles'), prefer in order: not standing on a peg,
+    the least support (within SUPPORT_TIE_MM2, SUPPORT_TIE_FRACTION of the piece's area or
+    FLAT_WORTH of the least counts as equal), a flat face on the bed, a cut face on the bed, the
+    larger face on the bed. When nothing fits (cannot happen for a piece the chop made) the
+    least oversize pose is returned, fits False."""
     tri = Triangles(vertices, faces)
     printer = np.asarray(printer, float)
     turns = [np.asarray(r, float) for r in rotations]
@@ -150,13 +152,15 @@ def best_pose(vertices, faces, printer, pegs=(), cuts=(), rotations=(), measure=
         turns.append(rotation_down(down, tri.vertices))
     poses = [evaluate(tri, t, pegs, cuts, overhang_deg, printer=printer)
              for r in turns for t in (r, np.stack([r[1], -r[0], r[2]]))]
-    tie = max(SUPPORT_TIE_MM2, SUPPORT_TIE_FRACTION * tri.total_area)
     fitting = [p for p in poses if p.fits]
     while fitting:
-        first = min(fitting, key=lambda p: (p.on_peg, not p.flat, p.support_mm2))
-        near = [p for p in fitting if (p.on_peg, p.flat) == (first.on_peg, first.flat)
+        first = min(fitting, key=lambda p: (p.on_peg, p.support_mm2))
+        tie = max(SUPPORT_TIE_MM2, SUPPORT_TIE_FRACTION * tri.total_area,
+                  FLAT_WORTH * first.support_mm2)
+        near = [p for p in fitting if p.on_peg == first.on_peg
                 and p.support_mm2 <= first.support_mm2 + tie]
-        choice = min(near, key=lambda p: (p.cut is None, -p.contact_mm2, p.support_mm2))
+        choice = min(near, key=lambda p: (not p.flat, p.cut is None, -p.contact_mm2,
+                                          p.support_mm2))
         if measure is None:
             return choice
         real = np.asarray(measure(choice.rotation), float)
