@@ -292,17 +292,24 @@ def solid_behind(shape, normal, offset, outline, depth, wall):
     return inside >= (1 - 1e-3) * sum(s.Volume for s in slab)
 
 
+def deboss_solids(shape, labels, depth=DEPTH_MM):
+    """deboss_solid for several placed labels [(normal, offset, outline)] in one cut."""
+    tools = [t for normal, offset, outline in labels
+             for t in _prisms(normal, offset, outline, _LIFT, -depth)]
+    result = shape.cut(tools)
+    if len(result.Solids) == 1:
+        result = result.Solids[0]
+    if not result.isValid():
+        raise LabelSkipped("the labels' cut made an invalid solid")
+    return result
+
+
 def deboss_solid(shape, normal, offset, outline, depth=DEPTH_MM):
     """The solid `shape` with the placed outline (from `place`) cut `depth` into it from the
     plane (into the piece, i.e. along −normal). Exact B-rep: faces from the outline's rings on
     the plane (lifted clear of it), extruded along −normal, one cut. Returns the new shape (the
     solid itself when the cut leaves one); raises LabelSkipped if OCC's result is not valid."""
-    result = shape.cut(_prisms(normal, offset, outline, _LIFT, -depth))
-    if len(result.Solids) == 1:
-        result = result.Solids[0]
-    if not result.isValid():
-        raise LabelSkipped("the label's cut made an invalid solid; the piece is left unlabelled")
-    return result
+    return deboss_solids(shape, [(normal, offset, outline)], depth)
 
 
 def deboss_mesh(mesh, normal, offset, outline, depth=DEPTH_MM):
@@ -374,9 +381,11 @@ def label_piece(piece, shape, mesh=None, height=MAX_HEIGHT_MM, depth=DEPTH_MM):
     at least MinWall of material behind it; returns (shape or mesh, notes, removed volume mm³,
     placed), placed: per label {"text", "frame": [origin, u, v, n], "depth", "lift",
     "polygons": [[outer ring, hole rings…]]} (chop.scad cuts the same). A label without room is
-    a note ("Cut 2: skipped: …"), never an error."""
+    a note ("Cut 2: skipped: …"), never an error. Each label keeps MinWall from its own face's
+    edges, so labels on faces that meet never touch: a solid's are placed on the piece as it is
+    and cut in one boolean."""
     wall = piece.Chop.MinWall.Value
-    notes, removed, placed = [], 0.0, []
+    notes, found = [], []
     for plane, normal, offset, text in texts(piece):
         try:
             region = (mesh_cut_face_region(mesh, normal, offset) if mesh is not None
@@ -385,27 +394,45 @@ def label_piece(piece, shape, mesh=None, height=MAX_HEIGHT_MM, depth=DEPTH_MM):
                 continue        # an earlier cut's plane that this piece does not reach
             outline, size = place(region, keepouts(piece, plane, normal, offset), text, wall,
                                   max_height=max(height, MIN_HEIGHT_MM))
-            # the wall behind: a tool MinWall deeper must lie wholly in the material
-            if mesh is not None:
-                deeper = deboss_mesh(mesh, normal, offset, outline, depth + wall)
-                thick = mesh.volume - deeper.volume >= outline.area * (depth + wall) * (1 - 1e-3)
-            else:
-                thick = solid_behind(shape, normal, offset, outline, depth, wall)
-            if not thick:
-                raise LabelSkipped(f"less than {depth:g} + {wall:g} mm (MinWall) of material "
-                                   "behind the cut face")
-            if mesh is not None:    # manifold3d rounds the outline (Clipper2): measure it
-                before, mesh = mesh.volume, deboss_mesh(mesh, normal, offset, outline, depth)
-                removed += before - mesh.volume
-            else:
-                shape = deboss_solid(shape, normal, offset, outline, depth)
-                removed += outline.area * depth
-            notes.append(f"{plane.Label}: '{text}' {size:.1f} mm")
-            placed.append({"text": text, "depth": depth, "lift": _LIFT,
-                           "frame": [list(map(float, a)) for a in plane_frame(normal, offset)],
-                           "polygons": [[np.asarray(r.coords)[:-1].tolist()
-                                         for r in (p.exterior, *p.interiors)]
-                                        for p in _polygons(outline)]})
+            found.append((plane, normal, offset, text, outline, size))
         except LabelSkipped as reason:
             notes.append(f"{plane.Label}: '{text}' skipped: {reason}")
+    kept = [f for f in found if _thick_behind(shape, mesh, f, depth, wall)]
+    for plane, _, _, text, _, _ in found:
+        if not any(k[0] is plane for k in kept):
+            notes.append(f"{plane.Label}: '{text}' skipped: less than {depth:g} + {wall:g} mm "
+                         "(MinWall) of material behind the cut face")
+    removed = 0.0
+    if kept and mesh is not None:   # manifold3d rounds the outline (Clipper2): measure it
+        before = mesh.volume
+        for _, normal, offset, _, outline, _ in kept:
+            mesh = deboss_mesh(mesh, normal, offset, outline, depth)
+        removed = before - mesh.volume
+    elif kept:
+        try:
+            shape = deboss_solids(shape, [(n, d, outline) for _, n, d, _, outline, _ in kept],
+                                  depth)
+            removed = sum(outline.area for *_, outline, _ in kept) * depth
+        except LabelSkipped as reason:
+            notes += [f"{plane.Label}: '{text}' skipped: {reason}" for plane, _, _, text, _, _
+                      in kept]
+            kept = []
+    placed = []
+    for plane, normal, offset, text, outline, size in kept:
+        notes.append(f"{plane.Label}: '{text}' {size:.1f} mm")
+        placed.append({"text": text, "depth": depth, "lift": _LIFT,
+                       "frame": [list(map(float, a)) for a in plane_frame(normal, offset)],
+                       "polygons": [[np.asarray(r.coords)[:-1].tolist()
+                                     for r in (p.exterior, *p.interiors)]
+                                    for p in _polygons(outline)]})
     return (mesh if mesh is not None else shape), notes, removed, placed
+
+
+def _thick_behind(shape, mesh, found, depth, wall):
+    """Whether a label (found: plane, normal, offset, text, outline, size) has ``wall`` of
+    material behind it."""
+    _, normal, offset, _, outline, _ = found
+    if mesh is not None:
+        deeper = deboss_mesh(mesh, normal, offset, outline, depth + wall)
+        return mesh.volume - deeper.volume >= outline.area * (depth + wall) * (1 - 1e-3)
+    return solid_behind(shape, normal, offset, outline, depth, wall)

@@ -18,8 +18,9 @@ PEG_DOWN_DEG = 15.0
 HULL_DIRECTIONS = 32    # the largest convex-hull facets tried as the face on the bed
 # Support areas within this of the least count as equal: then a flat face on the bed, a cut
 # face, a larger face win. mm², fraction of the piece's area (round-off), fraction of the least
-# support (a flat face down is worth that much more support: it holds the piece to the bed).
-SUPPORT_TIE_MM2, SUPPORT_TIE_FRACTION, FLAT_WORTH = 1.0, 1e-3, 0.1
+# support: a flat face down is worth up to as much support again (it holds the piece to the
+# bed; a part balanced on an edge or tilted 45° may need little support and print badly).
+SUPPORT_TIE_MM2, SUPPORT_TIE_FRACTION, FLAT_WORTH = 1.0, 1e-3, 1.0
 FLAT_FRACTION = 0.002   # a bed contact below this fraction of the piece's area is not a flat face
 
 
