@@ -312,19 +312,24 @@ def deboss_solid(shape, normal, offset, outline, depth=DEPTH_MM):
     return deboss_solids(shape, [(normal, offset, outline)], depth)
 
 
-def deboss_mesh(mesh, normal, offset, outline, depth=DEPTH_MM):
-    """Same for a trimesh: the outline extruded (manifold3d) and subtracted exactly; returns a
-    watertight trimesh."""
+def _mesh_prism(normal, offset, outline, top, bottom):
+    """The outline as a manifold3d prism from ``top`` to ``bottom`` (mm along the outward
+    normal, from the plane)."""
     import manifold3d
-    from ..core import meshcut
     origin, u, v, n = plane_frame(normal, offset)
     # manifold3d fills with the positive rule: outer rings counter-clockwise, holes clockwise
     rings = [np.asarray(ring.coords)[:-1] for p in _polygons(outline)
              for oriented in [orient(p, 1.0)] for ring in [oriented.exterior, *oriented.interiors]]
-    prism = manifold3d.Manifold.extrude(manifold3d.CrossSection(rings), depth + _LIFT)
-    # local z runs from -depth to +LIFT along n: (u, v, n) is right-handed, so no mirroring
-    matrix = np.column_stack([u, v, n, origin - depth * n])
-    result = meshcut.to_manifold(mesh) - prism.transform(matrix)
+    prism = manifold3d.Manifold.extrude(manifold3d.CrossSection(rings), top - bottom)
+    # local z runs from bottom to top along n: (u, v, n) is right-handed, so no mirroring
+    return prism.transform(np.column_stack([u, v, n, origin + bottom * n]))
+
+
+def deboss_mesh(mesh, normal, offset, outline, depth=DEPTH_MM):
+    """Same for a trimesh: the outline extruded (manifold3d) and subtracted exactly; returns a
+    watertight trimesh."""
+    from ..core import meshcut
+    result = meshcut.to_manifold(mesh) - _mesh_prism(normal, offset, outline, _LIFT, -depth)
     return meshcut.from_manifold(result)
 
 
@@ -397,16 +402,22 @@ def label_piece(piece, shape, mesh=None, height=MAX_HEIGHT_MM, depth=DEPTH_MM):
             found.append((plane, normal, offset, text, outline, size))
         except LabelSkipped as reason:
             notes.append(f"{plane.Label}: '{text}' skipped: {reason}")
-    kept = [f for f in found if _thick_behind(shape, mesh, f, depth, wall)]
+    if mesh is not None and found:
+        from ..core import meshcut
+        solid = meshcut.to_manifold(mesh)       # once for every label's check
+    kept = [f for f in found if _thick_behind(shape, solid if mesh is not None else None, f,
+                                              depth, wall)]
     for plane, _, _, text, _, _ in found:
         if not any(k[0] is plane for k in kept):
             notes.append(f"{plane.Label}: '{text}' skipped: less than {depth:g} + {wall:g} mm "
                          "(MinWall) of material behind the cut face")
     removed = 0.0
     if kept and mesh is not None:   # manifold3d rounds the outline (Clipper2): measure it
-        before = mesh.volume
+        from ..core import meshcut
+        solid = meshcut.to_manifold(mesh)
         for _, normal, offset, _, outline, _ in kept:
-            mesh = deboss_mesh(mesh, normal, offset, outline, depth)
+            solid = solid - _mesh_prism(normal, offset, outline, _LIFT, -depth)
+        before, mesh = mesh.volume, meshcut.from_manifold(solid)
         removed = before - mesh.volume
     elif kept:
         try:
@@ -428,11 +439,11 @@ def label_piece(piece, shape, mesh=None, height=MAX_HEIGHT_MM, depth=DEPTH_MM):
     return (mesh if mesh is not None else shape), notes, removed, placed
 
 
-def _thick_behind(shape, mesh, found, depth, wall):
+def _thick_behind(shape, solid, found, depth, wall):
     """Whether a label (found: plane, normal, offset, text, outline, size) has ``wall`` of
-    material behind it."""
+    material behind it in the B-rep ``shape``, or the manifold3d ``solid`` of a mesh piece."""
     _, normal, offset, _, outline, _ = found
-    if mesh is not None:
-        deeper = deboss_mesh(mesh, normal, offset, outline, depth + wall)
-        return mesh.volume - deeper.volume >= outline.area * (depth + wall) * (1 - 1e-3)
+    if solid is not None:
+        slab = _mesh_prism(normal, offset, outline, -depth, -depth - wall)
+        return (solid ^ slab).volume() >= (1 - 1e-3) * slab.volume()
     return solid_behind(shape, normal, offset, outline, depth, wall)
