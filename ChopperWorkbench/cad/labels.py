@@ -341,7 +341,7 @@ def texts(piece):
     each cut, 7 this piece's number and 3 that of the piece across the largest section it shares
     on that cut (just "7" where the chop's sections say none)."""
     import json
-    from . import document, features
+    from . import document, features, printing
     chop = piece.Chop
     pieces = document.pieces_of(chop)
     planes = document.planes_of(chop)
@@ -351,8 +351,7 @@ def texts(piece):
     mine = leaves[number[piece.Name] - 1] if number.get(piece.Name, 0) <= len(leaves) else None
     sections = json.loads(chop.Sections) if chop.Sections else []
     found = []
-    for plane, (normal, offset, side) in zip(piece.Cuts, features.Piece.steps(piece)):
-        sign = 1.0 if side < 0 else -1.0            # side −1 keeps n·x ≤ d: out of it is +n
+    for plane, (normal, offset) in zip(piece.Cuts, printing.cut_faces(piece)):
         cut = planes.index(plane) if plane in planes else None
         across = [(s["area_mm2"], s["above"] if s["below"] == mine else s["below"])
                   for s in sections if s["cut"] == cut and mine in (s["below"], s["above"])]
@@ -360,7 +359,7 @@ def texts(piece):
         if across:
             other = leaf_number.get(max(across)[1])
             text += f"{ARROW}{other}" if other else ""
-        found.append((plane, sign * np.asarray(normal, float), sign * offset, text))
+        found.append((plane, normal, offset, text))
     return found
 
 
