@@ -283,20 +283,21 @@ def _prisms(normal, offset, outline, top, bottom):
                       "Part::FaceMakerBullseye").extrude(push) for p in _polygons(outline)]
 
 
-def solid_behind(shape, normal, offset, outline, depth, wall):
+def solid_behind(shape, normal, offset, outline, depth, wall, fuzz=0.0):
     """Whether the solid holds ``wall`` mm of material all the way behind a label ``depth`` deep:
     the slab under the label lies wholly in it (a common of the small slab: a third of the
     time of cutting the piece)."""
     slab = _prisms(normal, offset, outline, -depth, -depth - wall)
-    inside = shape.common(slab).Volume
+    inside = shape.common(slab, fuzz).Volume if fuzz else shape.common(slab).Volume
     return inside >= (1 - 1e-3) * sum(s.Volume for s in slab)
 
 
-def deboss_solids(shape, labels, depth=DEPTH_MM):
-    """deboss_solid for several placed labels [(normal, offset, outline)] in one cut."""
+def deboss_solids(shape, labels, depth=DEPTH_MM, fuzz=0.0):
+    """deboss_solid for several placed labels [(normal, offset, outline)] in one cut; ``fuzz``:
+    the Chop's BooleanFuzz (0: exact)."""
     tools = [t for normal, offset, outline in labels
              for t in _prisms(normal, offset, outline, _LIFT, -depth)]
-    result = shape.cut(tools)
+    result = shape.cut(tools, fuzz) if fuzz else shape.cut(tools)
     if len(result.Solids) == 1:
         result = result.Solids[0]
     if not result.isValid():
@@ -404,8 +405,9 @@ def label_piece(piece, shape, mesh=None, height=MAX_HEIGHT_MM, depth=DEPTH_MM):
     if mesh is not None and found:
         from ..core import meshcut
         solid = meshcut.to_manifold(mesh)       # once for every label's check
+    fuzz = 0.0 if mesh is not None else piece.Chop.BooleanFuzz.Value
     kept = [f for f in found if _thick_behind(shape, solid if mesh is not None else None, f,
-                                              depth, wall)]
+                                              depth, wall, fuzz)]
     for plane, _, _, text, _, _ in found:
         if not any(k[0] is plane for k in kept):
             notes.append(f"{plane.Label}: '{text}' skipped: less than {depth:g} + {wall:g} mm "
@@ -421,7 +423,7 @@ def label_piece(piece, shape, mesh=None, height=MAX_HEIGHT_MM, depth=DEPTH_MM):
     elif kept:
         try:
             shape = deboss_solids(shape, [(n, d, outline) for _, n, d, _, outline, _ in kept],
-                                  depth)
+                                  depth, fuzz)
             removed = sum(outline.area for *_, outline, _ in kept) * depth
         except LabelSkipped as reason:
             notes += [f"{plane.Label}: '{text}' skipped: {reason}" for plane, _, _, text, _, _
@@ -438,11 +440,11 @@ def label_piece(piece, shape, mesh=None, height=MAX_HEIGHT_MM, depth=DEPTH_MM):
     return (mesh if mesh is not None else shape), notes, removed, placed
 
 
-def _thick_behind(shape, solid, found, depth, wall):
+def _thick_behind(shape, solid, found, depth, wall, fuzz=0.0):
     """Whether a label (found: plane, normal, offset, text, outline, size) has ``wall`` of
     material behind it in the B-rep ``shape``, or the manifold3d ``solid`` of a mesh piece."""
     _, normal, offset, _, outline, _ = found
     if solid is not None:
         slab = _mesh_prism(normal, offset, outline, -depth, -depth - wall)
         return (solid ^ slab).volume() >= (1 - 1e-3) * slab.volume()
-    return solid_behind(shape, normal, offset, outline, depth, wall)
+    return solid_behind(shape, normal, offset, outline, depth, wall, fuzz)
