@@ -134,6 +134,8 @@ def test_export_writes_plates_and_an_assembly_sheet(doc, tmp_path):
     html = (folder / "assembly.html").read_text()
     steps = report["assembly"]["steps"]
     assert [s["cut"] for s in steps] == [p.Label for p in reversed(document.planes_of(chop))]
+    assert [s["joins"] for s in steps] == [["2", "3"], ["1", "2"]]     # last cut first
+    assert "<td>2 + 3</td>" in html and "<td>1 + 2</td>" in html
     for step in steps:
         assert step["cut"] in html and sum(step["connectors"].values()) > 0
 

@@ -194,22 +194,23 @@ def piece_numbers(chop):
 
 
 def assembly_steps(chop, sections):
-    """The assembly order, the reverse of the cuts: per cut (last first) which pieces it joins
-    (by number, from the sections across it), its connectors by type and its glued sections.
+    """The assembly order, the reverse of the cuts: per cut (last first) the pieces it joins on
+    either side ("joins": ["1", "4, 5"], by number, from the sections across it), its connectors
+    by type and its glued sections.
     ``sections``: the report's sections (each with "cut", "pieces", "reason")."""
     numbers = piece_numbers(chop)
     planes = planes_of(chop)
     steps = []
     for step, index in enumerate(reversed(range(len(planes))), 1):
         across = [s for s in sections if s["cut"] == index]
-        pairs = sorted({tuple(sorted(numbers[p] for p in s["pieces"] if p in numbers))
-                        for s in across})
+        sides = [sorted({numbers[s["pieces"][side]] for s in across
+                         if s["pieces"][side] in numbers}) for side in (0, 1)]
         kinds = {}
         for c in connectors_of(chop):
             if c.Cut == planes[index]:
                 kinds[c.Type.lower()] = kinds.get(c.Type.lower(), 0) + 1
         steps.append({"step": step, "cut": planes[index].Label,
-                      "joins": [" + ".join(str(n) for n in pair) for pair in pairs],
+                      "joins": [", ".join(map(str, side)) for side in sides],
                       "connectors": kinds,
                       "glued": sum(1 for s in across if s.get("reason"))})
     return steps
