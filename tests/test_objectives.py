@@ -430,7 +430,12 @@ def test_a_plane_across_thin_walls_is_measured_from_its_exact_section(wall, keye
     assert len(sections.points) == 0                      # no plane was sampled
     ring = 100 ** 2 - (100 - 2 * wall) ** 2
     for j in range(len(batch)):
-        assert [p.area for p in sections.walls[j]] == (pytest.approx([ring]) if keyed else [])
+        assert [p.area for p, _ in sections.walls[j]] == (pytest.approx([ring]) if keyed else [])
+        # a straight tube's wall runs on behind every plane across it: a key fits anywhere
+        # half the thinnest joint's width from its edges
+        inner = 100 ** 2 - (100 - 2 * wall) ** 2 - 4 * (100 - wall) * problem.sliver_width
+        assert [c.area for _, c in sections.walls[j]] == (pytest.approx([inner], rel=0.02)
+                                                         if keyed else [])
         assert sections.missed[j] == (0 if keyed else 1)
     _, values = objectives.score_batch(problem, tree, 0, batch,
                                        search_module._candidates(tree, 0, batch))
@@ -441,6 +446,50 @@ def test_a_plane_across_thin_walls_is_measured_from_its_exact_section(wall, keye
     child = search_module._cut(tree, 0, batch, middle, problem)
     assert child.scores["connector"] == pytest.approx(cost)
     assert len(child.state.records) == (1 if keyed else 0)
+
+
+def test_a_slanted_wall_strip_cut_off_its_floor_is_glued_not_keyed():
+    """A vertical plane slanting across a tray (5 mm floor, 2 mm walls) meets one U-shaped
+    section: the floor's band, keyable (the floor runs on behind the plane), and the walls'
+    strips, 2.5 mm wide but leaving the wall within a groove's depth. The section is a wall for
+    keys, and the strips are priced glued; once a later cut above the floor leaves only the
+    strips, their record is glued too, not a wall keys will join (the open box's one glued
+    section came from such a plane)."""
+    from ChopperWorkbench.core import search as search_module
+    from ChopperWorkbench.core.candidates import evaluate_normal
+    from ChopperWorkbench.core.part import Part
+    from ChopperWorkbench.core.problem import Problem
+    tray = closed(trimesh.boolean.difference([box((300, 100, 100)),
+                                              box((296, 96, 100), (0, 0, 5))],
+                                             engine="manifold"))
+    settings = SearchSettings(printer=PRINTER, beam_width=2, plane_spacing=5,
+                              weights={**OFF, "part": 1.0, "connector": 1.0},
+                              connector_radius=2.2, connector_length=4.6, min_wall=1.2,
+                              sliver_width=2.2, key_depth=1.5,
+                              connectors_required=False, thin_wall_joints=True)
+    problem = Problem(tray, settings)
+    tree = search_module.Tree({0: Part.from_mesh(tray, problem)}, [0], [])
+    slant = np.array([0.8, 0.6, 0.0])
+    batch = evaluate_normal(tree.parts[0], slant, problem)
+    j = int(np.argmin(np.abs(batch.offsets)))
+    [(shape, core)] = batch.sections.walls[j]
+    floor = 5 * 96 / 0.8
+    assert shape.area == pytest.approx(floor + 2 * 2.5 * 100, rel=0.01)
+    # a key can be centred in the floor's band (eroded by 1.1 mm), not on the strips
+    assert core.area == pytest.approx((5 - 2.2) * (96 / 0.8 - 2.2), rel=0.05)
+    # the strips, wide enough to stand alone, are counted glued already: any later cut that
+    # fits the parts to the printer would part them from the floor
+    assert batch.sections.missed[j] == 1
+    records, _ = search_module._next_records(tree, 0, batch, j, problem)
+    [wall] = [r for r in records if r.key_core is not None]
+    assert wall.joinable()
+    (lower, upper), slivers = wall.split(np.array([0.0, 0.0, 1.0]), 0.0, 3.4, 2.2)
+    assert slivers == 0 and upper.shape.area == pytest.approx(2 * 2.5 * 50, rel=0.05)
+    assert lower.joinable() and not upper.joinable()
+    worst, unsited, glued, _ = search_module.TreeState(records=(upper,)).connector_outside(None,
+                                                                                           None)
+    assert (unsited, glued) == (0, 1)
+    assert search_module.TreeState(records=(lower,)).connector_outside(None, None)[1:3] == (1, 0)
 
 
 def test_the_search_bound_counts_the_walls_of_earlier_cuts_and_stays_below_the_exact_cost():

@@ -34,9 +34,10 @@ class Sections:
     feasible: np.ndarray    # (K,) a connector fits here, with material on both sides
     cell_area: float        # mm² each sample stands for (the grid spacing squared)
     missed: np.ndarray      # (m,) components of this plane's section too thin for any sample
-    walls: list = None      # (m,) lists of the components, as polygons, of the planes whose
-                            # every component is too thin for a peg (no samples taken there)
-                            # but not too thin for a key; the narrower ones are ``missed``
+    walls: list = None      # (m,) lists of the components of the planes whose every
+                            # component is too thin for a peg (no samples taken there) but not
+                            # too thin for a key, each (polygon, where a key can be centred:
+                            # _thin_planes); the narrower ones are ``missed``
 
 
 @dataclass
@@ -605,7 +606,9 @@ def _thin_planes(part, normal, offsets, segments, settings, needed):
     cost, and its samples miss the walls): their components are taken from the exact section,
     each a wall for keys or, narrower than Problem.sliver_width where the sections
     Problem.key_depth before and behind it overlap it, too thin for any joint.
-    Returns (walls (m,): a list of polygons per such plane, else None; narrow (m,) counts).
+    Returns (walls (m,): per such plane a list of (polygon, where in it the thinnest key can
+    be centred: the part with room behind, eroded by half of Problem.sliver_width), else None;
+    narrow (m,) counts).
     Planes through a vertex, where the seams may hold faces lying on the plane, and every
     plane when the structure term reads the samples, are left to the grid."""
     m = len(offsets)
@@ -637,18 +640,31 @@ def _thin_planes(part, normal, offsets, segments, settings, needed):
         return walls, narrow
     # A key needs the wall to run on behind the cut, as far as its groove reaches, on both
     # sides: a plane slanting across a thin wall meets a wider strip than the wall is thick.
-    behind = [section_shapes(_seams(part, normal, heights, offsets[rows[rows_free]] + t),
-                             np.arange(len(rows_free)), normal)
-              for t in (-settings.key_depth, settings.key_depth)]
+    free = offsets[rows[rows_free]]
+    depths = np.concatenate([free - settings.key_depth, free + settings.key_depth])
+    order = np.argsort(depths, kind="stable")       # one crossing pass for both sides, sorted
+    both = np.empty(len(depths), dtype=object)
+    both[order] = section_shapes(_seams(part, normal, heights, depths[order]),
+                                 np.arange(len(depths)), normal)
+    behind = both[:len(free)], both[len(free):]
     owner = np.repeat(np.arange(len(rows_free)), [sizes[k] for k in rows_free])
     mine = [p for k in rows_free for p in polygons[k]]
     keyable = shapely.intersection(shapely.intersection(mine, np.take(behind[0], owner)),
                                    np.take(behind[1], owner))
-    sliver = np.split(narrower_than(keyable, settings.sliver_width),
-                      np.cumsum([sizes[k] for k in rows_free])[:-1])
-    for k, thin in zip(rows_free, sliver):
-        walls[rows[k]] = [p for p, s in zip(polygons[k], thin) if not s]
-        narrow[rows[k]] = int(thin.sum())
+    # Where the thinnest joint can be centred: no disc of sliver_width fits elsewhere.
+    half = 0.5 * settings.sliver_width
+    core = shapely.buffer(keyable, -half, quad_segs=4)
+    # A part of the wall a key cannot reach yet wide enough to stand alone (the strip a plane
+    # slanting across a wall meets, beside the floor it crosses squarely) is glued once any
+    # later cut parts it from the rest: count it glued now, as the search cannot see that.
+    loose = ~narrower_than(shapely.difference(mine, shapely.buffer(core, 1.01 * half,
+                                                                   quad_segs=4)),
+                           settings.sliver_width)
+    ends = np.cumsum([sizes[k] for k in rows_free])[:-1]
+    for k, room, apart in zip(rows_free, np.split(core, ends), np.split(loose, ends)):
+        thin = shapely.is_empty(room)
+        walls[rows[k]] = [(p, r) for p, r, s in zip(polygons[k], room, thin) if not s]
+        narrow[rows[k]] = int(thin.sum()) + int((apart & ~thin).sum())
     return walls, narrow
 
 

@@ -225,7 +225,11 @@ class Connector(Objective):
                 # A wall known by its shape alone stays at least one unsited piece or sliver
                 # (a sliver costs more): without this the bound ignores every wall so far, and
                 # on a thin shell the search measured 4× more candidates (vase: 7,692 / 1,803).
-                unsited += 1
+                # One with no room for a key stays glued, or slivers.
+                if record.joinable():
+                    unsited += 1
+                else:
+                    missing += 1
                 continue
             if sections is None:
                 for side_ratio in _split_ratio_bounds(record, normal, offsets, clear):
@@ -234,7 +238,10 @@ class Connector(Objective):
             for row, d in enumerate(offsets):
                 pieces, thin = record.split(normal, d, clear, problem.sliver_width)
                 for piece in pieces:
-                    add(np.array([row]), piece.ratio)
+                    if piece.joinable():
+                        add(np.array([row]), piece.ratio)
+                    else:
+                        missing[row] += 1
                 slivers[row] += thin
         if sections is None:        # (no sliver counted: a lower bound)
             return _connector_value(problem, worst, unsited, missing, slivers)

@@ -39,6 +39,8 @@ class Record:
     radius: float           # connector radius the ratio was measured with
     offset: float = 0.0     # the plane n·x = offset it lies on
     shape: object = None    # its exact region (shapely, plane_axes(normal) coordinates) or None
+    key_core: object = None  # of a wall known by its shape: where in it the thinnest key can be
+                             # centred (candidates._thin_planes; None: wherever it has sites)
 
     def centre(self):
         """A point of the component (made once: records_on asks on every candidate)."""
@@ -68,11 +70,20 @@ class Record:
                                 if self.feasible.any() else 0.0)
         return self._grown_area
 
+    def joinable(self):
+        """Whether a joint can join it: it has a site, or, a wall, room for a key somewhere
+        (a wall whose keyable part a later cut took away is glued: MISSING_CONNECTOR_PARTS)."""
+        return self.key_core is None or not self.key_core.is_empty
+
     def split(self, normal, offset, clear, sliver_width):
         """The component cut by a later plane n·x = offset: ([Record] of what lies below and
         above it, the number of slivers: pieces narrower than ``sliver_width``, which no joint
         can join and which are left out). Sites nearer the plane than ``clear`` lose their
-        wall. Without the exact shape, the samples alone tell the two sides."""
+        wall; a wall's key core is clipped too, by the plane moved ``sliver_width`` / 2 away
+        (eroding an intersection erodes each: no buffer here), so a strip a plane slanting
+        across a wall leaves, too short in depth for a groove, is glued once a later cut parts
+        it from the floor where the section was keyable. Without the exact shape, the samples
+        alone tell the two sides."""
         h = self.points @ normal
         feasible = self.feasible & (np.abs(h - offset) >= clear)
         if self.shape is not None:
@@ -81,15 +92,14 @@ class Record:
                 if np.array_equal(feasible, self.feasible):
                     return [self], 0
                 return [_record(self.normal, self.points, feasible, self.cell_area,
-                                self.radius, self.offset, self.shape)], 0
+                                self.radius, self.offset, self.shape, self.key_core)], 0
         pieces, slivers = [], 0
         for side, mask in ((BELOW, h < offset), (ABOVE, h >= offset)):
-            shape = None
+            shape = core = None
             if self.shape is not None:
                 extent = 2.0 * float(np.max(np.abs(self.shape.bounds))) + abs(offset) + 1.0
                 kept = []
-                for polygon in polygons_of(clip_region(self.shape, [(normal, offset, side)],
-                                                       self.normal, self.offset, extent)):
+                for polygon in polygons_of(self._clip(self.shape, normal, offset, side, extent)):
                     if polygon.area <= 1e-9 * self.shape.area:
                         continue
                     if narrower_than(polygon, sliver_width):
@@ -99,11 +109,18 @@ class Record:
                 if not kept:
                     continue
                 shape = shapely.union_all(kept)
+                if self.key_core is not None:
+                    inward = 0.5 * sliver_width * np.sqrt(max(1.0 - (normal @ self.normal) ** 2,
+                                                              0.0))
+                    core = self._clip(self.key_core, normal, offset + side * inward, side, extent)
             elif not mask.any():
                 continue
             pieces.append(_record(self.normal, self.points[mask], feasible[mask], self.cell_area,
-                                  self.radius, self.offset, shape))
+                                  self.radius, self.offset, shape, core))
         return pieces, slivers
+
+    def _clip(self, region, normal, offset, side, extent):
+        return clip_region(region, [(normal, offset, side)], self.normal, self.offset, extent)
 
 
 @dataclass
@@ -128,10 +145,12 @@ class TreeState:
         skip = set()
         if target is not None:
             skip = {id(r) for r in self.records_on(tree.parts[target])}
-        ratios = np.array([r.ratio for r in self.records if id(r) not in skip] + [0.0])
+        counted = [r for r in self.records if id(r) not in skip]
+        ratios = np.array([r.ratio for r in counted if r.joinable()] + [0.0])
         finite = np.isfinite(ratios)
-        return (float(ratios[finite].max()), int((~finite).sum()), self.missed_sections,
-                self.slivers)
+        glued = sum(not r.joinable() for r in counted)
+        return (float(ratios[finite].max()), int((~finite).sum()),
+                self.missed_sections + glued, self.slivers)
 
 
 def _in_cell(point, cell, tolerance=1e-6):
@@ -164,6 +183,7 @@ class Progress:
     beam: list                # [(score, leaves, fitting leaves)] of the trees now in the beam
     candidates: int           # cut candidates evaluated so far
     elapsed_s: float
+    cuts: list = ()           # [((3,) normal, offset mm)] of the best tree's cuts, for a preview
 
 
 def search(mesh, settings, progress=None, should_stop=None):
@@ -202,9 +222,12 @@ def search(mesh, settings, progress=None, should_stop=None):
             if not beam:
                 raise SearchError(_rejection_advice(problem, rejections))
             if progress:
+                leader = min(beam, key=lambda t: t.score)
                 progress(Progress(step, [(t.score, len(t.leaves),
                                           sum(t.parts[i].fits for i in t.leaves)) for t in beam],
-                                  evaluated, time.perf_counter() - started))
+                                  evaluated, time.perf_counter() - started,
+                                  [(tuple(float(v) for v in c.normal), float(c.offset))
+                                   for c in leader.cuts]))
     finally:
         evaluator.close()
     best = min(beam, key=lambda t: t.score)
@@ -418,9 +441,9 @@ def _next_records(tree, target, batch, j, problem):
             records += pieces
             slivers += thin
     sections = batch.sections
-    for wall in sections.walls[j]:        # a plane whose every component is too thin for a peg
+    for wall, core in sections.walls[j]:    # a plane whose every component is too thin for a peg
         records.append(_record(normal, np.empty((0, 3)), np.empty(0, bool), sections.cell_area,
-                               problem.connector_radius, offset, wall))
+                               problem.connector_radius, offset, wall, core))
     mine = sections.index == j
     if not mine.any():
         return tuple(records), slivers
@@ -436,10 +459,10 @@ def _next_records(tree, target, batch, j, problem):
     return tuple(records), slivers
 
 
-def _record(normal, points, feasible, cell_area, radius, offset=0.0, shape=None):
+def _record(normal, points, feasible, cell_area, radius, offset=0.0, shape=None, key_core=None):
     ratio = objectives.component_ratio(points, feasible, cell_area, radius, normal)
     return Record(np.asarray(normal, float), points, feasible, cell_area, ratio, radius, offset,
-                  shape)
+                  shape, key_core)
 
 
 class _Evaluator:
