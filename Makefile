@@ -7,7 +7,7 @@ SYSTEM_PYTHON ?= /usr/bin/python3
 VENV := .venv
 STAMP := $(VENV)/.installed
 
-.PHONY: setup system demo test test-freecad1 bench bench-connectors bench-limits bench-shells bench-openscad bench-print corpus fuzz clean
+.PHONY: setup system demo test test-freecad1 bench bench-connectors bench-limits bench-shells bench-openscad bench-print bench-memory corpus fuzz clean
 
 setup: system $(STAMP)
 
@@ -69,6 +69,10 @@ bench-print: setup
 # chop.scad (bench/openscad.md), and the README's picture of them.
 bench-openscad: setup
 	$(VENV)/bin/python bench/openscad.py --out bench
+
+# Memory of one long session: ten chops of the sample bracket in one process (bench/memory.md).
+bench-memory: setup
+	$(VENV)/bin/python bench/memory.py --out bench
 
 # Every corpus case with default settings, each output checked by tools/verify.py
 # (bench/corpus.md: case, pieces, connectors, glued sections, verdict, time, peak memory).

@@ -225,6 +225,7 @@ def chop_command(args, say):
     except FreeCADMissing as error:
         raise UsageError(str(error)) from None
     from .cad import export, inputs, openscad, shapes
+    from .core import meshcut
     from .core.objectives import default_weights
     from .core.search import SearchError, SearchSettings
 
@@ -272,8 +273,10 @@ def chop_command(args, say):
                 reports = [_chop_model(App, model, args, settings, joints, staging, say,
                                        loaded, load_s=loaded - started)]
             else:
-                say(f"{args.input} holds {len(solids)} separate solids: each is chopped on its "
-                    "own, into a folder of its own (choose one with --solid N)")
+                note = ("" if model.mesh is None
+                        else meshcut.voids_note(model.mesh, len(solids)))
+                say(f"{args.input} holds {len(solids)} separate solids{note}: each is chopped "
+                    "on its own, into a folder of its own (choose one with --solid N)")
                 folders = []
                 for number, solid in enumerate(solids, 1):
                     name = export.file_stem(solid.label)

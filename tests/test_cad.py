@@ -254,7 +254,16 @@ def test_a_document_object_of_several_solids_is_refused_not_merged(doc, App):
     for source, how in ((compound, "Explode compound"), (mesh, "Split by components")):
         with pytest.raises(shapes.ShapeError, match=f"holds 2 separate solids.*{how}"):
             document.ChopJob(source)
-    assert len(doc.Objects) == 2
+    # FreeCAD's Split by components shows a hollow body's void as a body of its own: say so
+    hollow = doc.addObject("Mesh::Feature", "HollowAndBar")
+    hollow.Mesh = meshes.to_freecad(trimesh.util.concatenate(
+        [trimesh.creation.box((300, 40, 40)),
+         trimesh.creation.box((100, 40, 40)).apply_translation((0, 100, 0)),
+         trimesh.creation.box((50, 20, 20)).apply_translation((0, 100, 0)).invert()]))
+    with pytest.raises(shapes.ShapeError, match="holds 2 separate solids "
+                       r"\(3 connected surfaces.*1 of them enclose voids"):
+        document.ChopJob(hollow)
+    assert len(doc.Objects) == 3
 
 
 def test_a_sphere_patch_cut_by_planes_is_measured_by_its_real_extent(App):

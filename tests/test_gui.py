@@ -63,6 +63,8 @@ try:
     res["packages_dir"] = commands.user_packages_dir()
     res["user_data_dir"] = App.getUserAppDataDir()
     res["hint"] = commands.install_hint(res["missing"])
+    res["hint_python"] = commands._pip_python()
+    res["hint_script"] = os.path.abspath(commands.dependencies.__file__)
 
     doc = App.newDocument("GuiTest")
     box = doc.addObject("Part::Box", "Box")
@@ -101,8 +103,8 @@ try:
         Gui.Selection.addSelection(ball)
         Gui.runCommand("Chopper_Chop")
         panel = task_panel.ACTIVE[0]
-        for axis in panel.size:
-            axis.setValue(20.0)
+        for axis in panel.size:      # 9 pieces at least: long enough to cancel in
+            axis.setValue(100.0)
         panel.accept()
         res["running_after_ok"] = panel.running
         t = time.time()
@@ -245,8 +247,13 @@ def test_missing_dependencies_are_reported(bare):
     if not missing:
         pytest.skip("FreeCAD's own Python has every dependency: nothing to report")
     hint = result["hint"]
-    assert hint.endswith(" -m pip install --target \"%s\" %s"
-                         % (result["packages_dir"], " ".join(missing)))
+    # FreeCAD's own Python runs dependencies.py, which resolves against its numpy and scipy
+    python, script = result["hint_python"], result["hint_script"]
+    assert hint.startswith(python) and os.path.isfile(python.strip('"'))
+    assert script.endswith("dependencies.py") and os.path.isfile(script)
+    assert hint.endswith(" \"%s\" \"%s\" %s"
+                         % (script, result["packages_dir"], " ".join(missing)))
+    assert "--target" not in hint
     # One warning line in the Report view when the workbench initialises.
     warnings = [line for line in log.splitlines() if WARNING in line]
     assert warnings, log[-3000:]

@@ -29,8 +29,13 @@ def is_mesh_object(obj):
 
 
 def source_solid(obj):
-    """The solid(s) of a document object that can be chopped, or ShapeError saying why not."""
-    shape = getattr(obj, "Shape", None)
+    """The solid(s) of a document object that can be chopped, where the 3D view shows it (an
+    App::Link's, a Body's in a placed App::Part: features.source_shape), or ShapeError saying
+    why not."""
+    try:
+        shape = features.source_shape(obj)
+    except Exception:       # Part.getShape: no shape at all (a group, a spreadsheet …)
+        shape = None
     if shape is None or shape.isNull():
         raise shapes.ShapeError(f"'{obj.Label}' has no shape to chop; select a solid")
     return shapes.validated_solid(shape, f"'{obj.Label}'")
@@ -53,13 +58,19 @@ def plan_for(shape, settings, progress=None, should_stop=None, avoid=(), prefer=
     chord error on each side, so that a piece that fits as a mesh also fits as a B-rep.
     ``avoid``/``prefer``: names of the shape's faces ("Face3") where seams should not / should go.
     Returns (plan, info, the mesh searched)."""
+    mesh, searched, info = search_input(shape, settings, avoid, prefer)
+    return search(mesh, searched, progress, should_stop), info, mesh
+
+
+def search_input(shape, settings, avoid=(), prefer=()):
+    """(the mesh to search, the settings to search it with, info) for plan_for: the part that
+    needs FreeCAD; the search itself reads only the mesh and the settings."""
     mesh, deflection, face_of, cracks = search_mesh(shape)
     printer = tuple(np.asarray(settings.printer, float) - 2 * deflection)
     marks = seam_marks(shape, face_of, avoid, prefer)
     searched = dataclasses.replace(settings, printer=printer, face_penalty=marks)
-    plan = search(mesh, searched, progress, should_stop)
-    return plan, {"triangles": int(len(mesh.faces)), "deflection_mm": deflection,
-                  **({"tessellation_closed": cracks} if cracks else {})}, mesh
+    return mesh, searched, {"triangles": int(len(mesh.faces)), "deflection_mm": deflection,
+                            **({"tessellation_closed": cracks} if cracks else {})}
 
 
 def search_mesh(shape):
@@ -111,11 +122,16 @@ def close_cracks(merged, face_of, allowed):
 def plan_for_mesh(mesh, settings, progress=None, should_stop=None):
     """Run the search on a closed mesh as it is: its pieces are cut from the same triangles, so
     the printer needs no margin beyond round-off."""
+    mesh, searched, info = mesh_search_input(mesh, settings)
+    return search(mesh, searched, progress, should_stop), info, mesh
+
+
+def mesh_search_input(mesh, settings):
+    """(mesh, the settings to search it with, info) for plan_for_mesh."""
     margin = 1e-6 * float(np.linalg.norm(mesh.extents))
     searched = dataclasses.replace(settings,
                                    printer=tuple(np.asarray(settings.printer, float) - margin))
-    plan = search(mesh, searched, progress, should_stop)
-    return plan, {"triangles": int(len(mesh.faces)), "deflection_mm": 0.0}, mesh
+    return mesh, searched, {"triangles": int(len(mesh.faces)), "deflection_mm": 0.0}
 
 
 def seam_marks(shape, face_of, avoid, prefer):
@@ -156,17 +172,19 @@ def build(doc, source_obj, plan, settings, avoid=(), prefer=(), layout=None, joi
         chop.PreferSeams = [(source_obj, list(prefer))] if prefer else []
         chop.Plan = json.dumps(plan.to_dict())
         chop.Labels = bool(labels)
-        if not is_mesh_object(source_obj):
-            chop.BooleanFuzz = shapes.boolean_fuzz(source_obj.Shape)
+        is_mesh = is_mesh_object(source_obj)
+        shown = None if is_mesh else features.source_shape(source_obj)
+        if not is_mesh:
+            chop.BooleanFuzz = shapes.boolean_fuzz(shown)
         if joints is not None:
             _set_connector_settings(chop, joints)
-        is_mesh = is_mesh_object(source_obj)
-        box = source_obj.Mesh.BoundBox if is_mesh else source_obj.Shape.BoundBox
+        box = source_obj.Mesh.BoundBox if is_mesh else shown.BoundBox
         size = 1.2 * box.DiagonalLength
+        prefix = _label_prefix(doc, chop, len(plan.cuts), len(plan.leaves))
         planes = []
         for k, cut in enumerate(plan.cuts):
             plane = _add(doc, added, "Part::FeaturePython", "CutPlane", features.CutPlane)
-            plane.Label = f"Cut {k + 1}"
+            plane.Label = f"{prefix}Cut {k + 1}"
             plane.Chop, plane.Splits, plane.Size = chop, cut.part, size
             n = App.Vector(*cut.normal)
             plane.Placement = App.Placement(n * cut.offset, App.Rotation(features.Z, n))
@@ -176,7 +194,7 @@ def build(doc, source_obj, plan, settings, avoid=(), prefer=(), layout=None, joi
             piece = pieces[leaf] = (_add(doc, added, "Mesh::FeaturePython", "Piece", features.MeshPiece)
                      if is_mesh else
                      _add(doc, added, "Part::FeaturePython", "Piece", features.Piece))
-            piece.Label = f"Piece {number}"
+            piece.Label = f"{prefix}Piece {number}"
             path = plan.path(leaf)
             piece.Chop = chop
             piece.Cuts = [planes[k] for k, _ in path]
@@ -192,6 +210,15 @@ def build(doc, source_obj, plan, settings, avoid=(), prefer=(), layout=None, joi
         for obj in reversed(added):
             doc.removeObject(obj.Name)
         raise
+
+
+def _label_prefix(doc, chop, cuts, pieces):
+    """"" when the chop's planes and pieces can be labelled Cut 1…, Piece 1…, else the Chop's
+    label and a space. Labels are unique in a document: a second chop's "Piece 1" would become
+    "Piece 004", and its export files and assembly sheet would count on from the first chop."""
+    wanted = {f"Cut {k}" for k in range(1, cuts + 1)} | {f"Piece {k}" for k in range(1, pieces + 1)}
+    taken = {o.Label for o in doc.Objects if o != chop}
+    return f"{chop.Label} " if wanted & taken else ""
 
 
 def _recompute(doc, added):
@@ -324,37 +351,56 @@ def _drop_refused_connectors(doc, added, connectors, pieces, layout):
     return refused
 
 
-def remove_chop(chop):
+def remove_chop(chop, keep_pieces=False, leave=()):
     """Delete a Chop with its planes, pieces and connectors (a repaired mesh copy it was cut
-    from too); the source is shown again in the GUI."""
+    from too); the source is shown again in the GUI. ``keep_pieces``: each piece and dowel pin
+    stays as a plain solid (a Part::Feature, or a Mesh::Feature for a mesh piece) with its
+    label, shape and colour, and the source stays hidden. ``leave``: objects the caller removes
+    itself (Std_Delete removes the Chop, and whatever else is selected, after the view
+    provider's onDelete). Returns the plain solids kept."""
     doc, source = chop.Document, chop.Source
+    kept = []
+    if keep_pieces:
+        pins = [c for c in connectors_of(chop) if c.Type == "Dowel"]
+        kept = [_plain_copy(doc, obj) for obj in pieces_of(chop) + pins]
+    left = {o.Name for o in leave}
     for obj in connectors_of(chop) + pieces_of(chop) + planes_of(chop) + [chop]:
-        doc.removeObject(obj.Name)
+        if obj.Name not in left:
+            doc.removeObject(obj.Name)
+    for copy, label in kept:
+        copy.Label = label                  # free now that the piece is gone
     if source is not None and source.Name.startswith("Repaired") and not source.InList:
         doc.removeObject(source.Name)
-    elif source is not None and App.GuiUp:
+    elif source is not None and App.GuiUp and not keep_pieces:
         source.ViewObject.Visibility = True
+    return [copy for copy, _ in kept]
 
 
-def _members(chop, kind):
-    """The chop's objects of a feature class, by Name. Objects deleted but kept for undo stay
-    in InList on FreeCAD 1.0 with Name None: they are not the chop's any more."""
-    live = (chop.Document.getObject(o.Name) if o.Name else None for o in chop.InList)
-    found = {o.Name: o for o in live if o is not None and _is(o, kind)}
-    return [found[name] for name in sorted(found)]
+def _plain_copy(doc, obj):
+    """(a plain feature holding a copy of a piece's shape or mesh, the piece's label)."""
+    mesh = obj.isDerivedFrom("Mesh::Feature")
+    copy = doc.addObject("Mesh::Feature" if mesh else "Part::Feature", "Solid")
+    if mesh:
+        copy.Mesh = obj.Mesh.copy()
+    else:
+        copy.Shape = obj.Shape.copy()       # the feature takes the shape's placement
+    if App.GuiUp:
+        copy.ViewObject.ShapeColor = obj.ViewObject.ShapeColor
+        copy.ViewObject.Visibility = obj.ViewObject.Visibility
+    return copy, obj.Label
 
 
 def connectors_of(chop):
-    return _members(chop, features.Connector)
+    return features.members(chop, features.Connector)
 
 
 def pieces_of(chop):
     """The chop's Piece objects in plan order."""
-    return _members(chop, features.Piece)
+    return features.members(chop, features.Piece)
 
 
 def planes_of(chop):
-    return _members(chop, features.CutPlane)
+    return features.members(chop, features.CutPlane)
 
 
 def sections_of(chop):
@@ -377,45 +423,79 @@ def default_settings(joints, printer=(200.0, 200.0, 200.0)):
 class ChopJob:
     """One chop in two halves: ``run`` (the search and the connector placement: slow, reads only
     copies taken here, so it may run in a worker thread) and ``build`` (adds the result to the
-    document: main thread). Until ``build`` the document is untouched."""
+    document: main thread). Until ``build`` the document is untouched. Inside FreeCAD the
+    search runs in a worker process of its own, on every core (cad.search_process)."""
 
-    def __init__(self, source_obj, settings=None, joints=None, avoid=(), prefer=()):
+    def __init__(self, source_obj, settings=None, joints=None, avoid=(), prefer=(),
+                 labels=True):
         self.source = source_obj
         self.joints = joints or ConnectorSettings()
         self.settings = settings or default_settings(self.joints)
         self.avoid, self.prefer = list(avoid), list(prefer)
+        self.labels = bool(labels)
+        self.worker = None          # the search's worker process while it runs (search_process)
         self.changes = []
         if is_mesh_object(source_obj):
             self.mesh, self.changes = source_mesh(source_obj)
             self.shape = None
             solids = len(meshcut.bodies(self.mesh))
+            note = meshcut.voids_note(self.mesh, solids)
         else:
             self.shape, self.mesh = source_solid(source_obj).copy(), None
-            solids = len(self.shape.Solids)
+            solids, note = len(self.shape.Solids), ""
         if solids > 1:   # one cut through several bodies would give pieces holding bits of each
             raise shapes.ShapeError(
-                f"'{source_obj.Label}' holds {solids} separate solids; chop them one at a time: "
+                f"'{source_obj.Label}' holds {solids} separate solids{note}; chop them one at a "
+                "time: "
                 "split it (Part > Compound > Explode compound, or Meshes > Split by components) "
                 "and select one")
         self.plan = self.layout = None
         self.seconds = 0.0
 
-    def run(self, progress=None, should_stop=None):
-        """Search and place the connectors; raises SearchError, Cancelled or ShapeError."""
+    def run(self, progress=None, should_stop=None, plan=None):
+        """Search (unless given the ``plan`` an earlier search with these settings found: see
+        ``search``) and place the connectors; raises SearchError, Cancelled or ShapeError."""
         started = time.perf_counter()
-        if self.shape is None:
-            self.plan, info, mesh = plan_for_mesh(self.mesh, self.settings, progress, should_stop)
-        else:
-            self.plan, info, mesh = plan_for(self.shape, self.settings, progress, should_stop,
-                                             self.avoid, self.prefer)
-        if should_stop and should_stop():
-            from ..core.search import Cancelled
-            raise Cancelled("search cancelled")
+        mesh, searched, info = self._search_input()
+        self.plan = plan if plan is not None else self._search(mesh, searched, progress,
+                                                               should_stop)
         if info.get("tessellation_closed"):
             App.Console.PrintWarning(f"Chopper: {info['tessellation_closed']}\n")
         self.layout = connector_layout(mesh, self.plan, self.settings.printer, self.joints,
                                        info["deflection_mm"])
         self.seconds = time.perf_counter() - started
+
+    def search(self, progress=None, should_stop=None):
+        """Only the search: returns the plan (``run(plan=...)`` then places the connectors)."""
+        mesh, searched, _ = self._search_input()
+        self.plan = self._search(mesh, searched, progress, should_stop)
+        return self.plan
+
+    def _search_input(self):
+        if self.shape is None:
+            return mesh_search_input(self.mesh, self.settings)
+        return search_input(self.shape, self.settings, self.avoid, self.prefer)
+
+    def _search(self, mesh, searched, progress, should_stop):
+        from ..core.search import Cancelled
+        from . import search_process
+        if should_stop and should_stop():
+            raise Cancelled("search cancelled")
+        try:
+            plan = search_process.search(mesh, searched, progress, should_stop,
+                                         started=lambda worker: setattr(self, "worker", worker))
+        finally:
+            self.worker = None
+        if should_stop and should_stop():
+            raise Cancelled("search cancelled")
+        return plan
+
+    def stop(self):
+        """End the search's worker process now, if one runs (from any thread); ``run`` then
+        raises Cancelled once its ``should_stop`` says so."""
+        worker = self.worker
+        if worker is not None:
+            worker.stop()
 
     def build(self, doc):
         """Add the Chop for the result of ``run``; returns it. The source is hidden in the GUI,
@@ -430,7 +510,8 @@ class ChopJob:
             repaired.Mesh = meshes.to_freecad(self.mesh)
         try:
             chop = build(doc, repaired or self.source, self.plan, self.settings, self.avoid,
-                         self.prefer, layout=self.layout, joints=self.joints)
+                         self.prefer, layout=self.layout, joints=self.joints,
+                         labels=self.labels)
         except BaseException:
             if repaired is not None:
                 doc.removeObject(repaired.Name)
@@ -454,6 +535,45 @@ def chop_selected(doc, source_obj, settings=None, progress=None, should_stop=Non
     job = ChopJob(source_obj, settings, joints)
     job.run(progress, should_stop)
     return job.build(doc)
+
+
+_SEARCH = {f.name: f.default for f in dataclasses.fields(SearchSettings)}
+_JOINTS = ConnectorSettings()       # the defaults are declared there, and in SearchSettings
+
+
+def chop_job(source, printer=(200.0, 200.0, 200.0), beam_width=_SEARCH["beam_width"],
+             plane_spacing=_SEARCH["plane_spacing"], weights=None, upright=None, avoid=(),
+             prefer=(), connector=_JOINTS.kind, connector_radius=_JOINTS.radius,
+             min_connector_radius=_JOINTS.min_radius, connector_length=_JOINTS.length,
+             clearance=_JOINTS.clearance, depth_clearance=_JOINTS.depth_clearance,
+             min_wall=_JOINTS.min_wall, seed=_JOINTS.seed, labels=True):
+    """The ChopJob for a chop of ``source`` with the settings the task panel and the command
+    line offer (their names and defaults: see `chopper chop --help`); ``weights``: {objective:
+    α} over the defaults. Raises ValueError for a bad setting, ShapeError for a bad source."""
+    joints = ConnectorSettings(connector, connector_radius,
+                               min(min_connector_radius, connector_radius), connector_length,
+                               clearance, depth_clearance, min_wall, int(seed))
+    joints.validate()
+    settings = default_settings(joints, tuple(float(v) for v in printer))
+    settings.beam_width, settings.plane_spacing = int(beam_width), float(plane_spacing)
+    settings.weights = {**default_weights(connector != "none", upright is not None),
+                        **(weights or {})}
+    if upright is not None:
+        if not any(upright):
+            raise ValueError("the up direction cannot be zero")
+        settings.upright = tuple(float(v) for v in upright)
+    settings.validate()
+    return ChopJob(source, settings, joints, avoid, prefer, labels)
+
+
+def chop(source, plan=None, **options):
+    """Chop ``source`` (a solid or mesh object) in one go, as the Chop command does (its macro
+    records this call), with chop_job's options; ``plan``: the Plan (or its to_dict()) a
+    search with these options found, to build it without searching again. Returns the Chop."""
+    from ..core.plan import Plan
+    job = chop_job(source, **options)
+    job.run(plan=Plan.from_dict(plan) if isinstance(plan, dict) else plan)
+    return job.build(source.Document)
 
 
 def connector_layout(mesh, plan, printer, joints, deflection=0.0):
@@ -510,7 +630,3 @@ def _add(doc, added, kind, name, proxy_class):
         attach(obj)
     return obj
 
-
-def _is(obj, proxy_class):
-    proxy = getattr(obj, "Proxy", None)
-    return isinstance(proxy, proxy_class)

@@ -16,14 +16,13 @@ import zipfile
 
 import FreeCAD as App
 import Import
-import MeshPart
+import Part
 
 from ..core import joints as core_joints
 from . import features, printing, shapes
 from .document import connectors_of, pieces_of, planes_of, sections_of
 
 REPORT_SCHEMA = "chopper-report/1"
-STL_DEFLECTION_MM = 0.05
 
 
 # Below this much free space a failed write is put down to a full disk.
@@ -376,7 +375,7 @@ def _write_mesh(piece, paths, matrix):
     if "3mf" in paths:
         meshcut.write_3mf(paths["3mf"], {piece.Label: mesh})
     if "step" in paths:
-        shapes.solid_from_mesh(mesh).exportStep(paths["step"])
+        _write_step(shapes.solid_from_mesh(mesh), piece.Label, paths["step"])
 
 
 def _write_solid(piece, paths, matrix):
@@ -387,12 +386,12 @@ def _write_solid(piece, paths, matrix):
     if "step" in paths:
         if matrix is None and piece.Placement.isIdentity():
             Import.export([piece], paths["step"])   # keeps the piece's name and colour
-        else:   # FreeCAD 0.20's Import.export drops an object's Placement (a dowel pin's)
-            shape.exportStep(paths["step"])
+        else:
+            _write_step(shape, piece.Label, paths["step"])
     if "stl" in paths or "3mf" in paths:
-        mesh = MeshPart.meshFromShape(Shape=shape, LinearDeflection=STL_DEFLECTION_MM,
-                                      AngularDeflection=0.2, Relative=False)
+        mesh = shapes.fine_mesh(piece.Shape)        # (the plates' mesh of it too)
         if matrix is not None:   # a chord inside a curved face: the mesh's own box goes to 0
+            mesh.transform(shapes.to_matrix(matrix[:3, :3], matrix[:3, 3]))
             box = mesh.BoundBox
             mesh.translate(-box.XMin, -box.YMin, -box.ZMin)
         if "stl" in paths:
@@ -401,6 +400,25 @@ def _write_solid(piece, paths, matrix):
             from ..core import meshcut
             from . import meshes
             meshcut.write_3mf(paths["3mf"], {piece.Label: meshes.to_trimesh(mesh)})
+
+
+def _write_step(shape, label, path):
+    """A STEP file of ``shape`` whose product is named ``label`` (Shape.exportStep names it
+    "Open CASCADE STEP translator 7.6 1"): Import.export of a feature in a hidden scratch
+    document. The shape goes in inside a compound, so that its placement is in the B-rep:
+    FreeCAD 0.20's Import.export drops a feature's own Placement (a dowel pin's, a piece laid
+    in its print pose)."""
+    active = App.ActiveDocument
+    scratch = App.newDocument("ChopperStep", hidden=True, temp=True)
+    try:
+        obj = scratch.addObject("Part::Feature", "Piece")
+        obj.Label = label
+        obj.Shape = Part.makeCompound([shape])
+        Import.export([obj], path)
+    finally:
+        App.closeDocument(scratch.Name)
+        if active is not None and App.ActiveDocument != active:
+            App.setActiveDocument(active.Name)
 
 
 def export_chop(chop, folder, formats=("step", "stl"), pose="assembly", overwrite=False,
@@ -473,8 +491,8 @@ def volume_check(chop, rtol=VOLUME_RTOL):
         expected = whole + _volume_change(chop)
         error = abs(sum(parts) - expected) / expected
         return shapes.Balance(error <= rtol, error, "mesh", whole, parts)
-    return shapes.shapes_add_up([p.Shape for p in pieces_of(chop)], source.Shape, rtol,
-                                _volume_change(chop))
+    return shapes.shapes_add_up([p.Shape for p in pieces_of(chop)],
+                                features.source_shape(source), rtol, _volume_change(chop))
 
 
 def source_volume(chop):
@@ -482,7 +500,8 @@ def source_volume(chop):
     if source.isDerivedFrom("Mesh::Feature"):
         from . import meshes
         return float(meshes.to_trimesh(source.Mesh).volume), source.Mesh.BoundBox
-    return shapes.precise_volume(source.Shape), source.Shape.BoundBox
+    shape = features.source_shape(source)
+    return shapes.precise_volume(shape), shape.BoundBox
 
 
 def report(chop, input_path, files, timings, extra=None, kind="document", scad=None,
@@ -494,7 +513,7 @@ def report(chop, input_path, files, timings, extra=None, kind="document", scad=N
     printing.print_poses (each piece's and pin's print_pose, and the chop's support area)."""
     balance = volume_check(chop)
     box = chop.Source.Mesh.BoundBox if chop.Source.isDerivedFrom("Mesh::Feature") \
-        else chop.Source.Shape.BoundBox
+        else features.source_shape(chop.Source).BoundBox
     plan = features.plan_of(chop)
     planes = planes_of(chop)
     pieces = []

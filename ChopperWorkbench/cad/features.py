@@ -20,6 +20,23 @@ from . import joints, shapes
 
 Z = App.Vector(0, 0, 1)
 
+# lupdate finds the property tooltips by this name; FreeCAD's property editor translates them in
+# the "App::Property" context. Without the GUI's Qt (a plain-Python import) it is the identity.
+QT_TRANSLATE_NOOP = getattr(getattr(App, "Qt", None), "QT_TRANSLATE_NOOP",
+                            lambda context, text: text)
+
+# Editor modes of the PROPERTIES table beside FreeCAD's own (0 editable, 1 read-only, 2 hidden):
+# settings that no recompute reads, so that changing one must not touch the object (status
+# Output) and recompute every piece to no effect.
+SEARCH_ONLY = "search only"        # read by the search alone: read-only, set in the Chop panel
+ON_PLACEMENT = "on placement"      # read by Place connectors alone: editable
+NOTES = {
+    SEARCH_ONLY: QT_TRANSLATE_NOOP("App::Property", "Used by the search only: set it in the Chop "
+                                   "panel (double-click the Chop) and run the chop again"),
+    ON_PLACEMENT: QT_TRANSLATE_NOOP("App::Property", "Takes effect when the connectors are "
+                                    "placed again (Chopper > Place connectors)"),
+}
+
 
 class Proxy:
     """Common proxy behaviour: JSON-only state (0.20 pickles via __getstate__, 1.x via dumps),
@@ -27,7 +44,8 @@ class Proxy:
     restore."""
 
     TYPE = ""
-    # [(type, name, group, tooltip, default or None, editor mode)]
+    # [(type, name, group, tooltip, default or None, editor mode: 0, 1, 2, SEARCH_ONLY or
+    #   ON_PLACEMENT)]
     PROPERTIES = ()
 
     def __init__(self, obj):
@@ -35,12 +53,20 @@ class Proxy:
         self.ensure_properties(obj)
 
     def ensure_properties(self, obj):
+        """Add the properties a document lacks, and give every one its mode and tooltip (also
+        those of a document written by an older version)."""
         for kind, name, group, tip, default, mode in self.PROPERTIES:
+            if mode in NOTES:
+                tip = f"{tip}\n{NOTES[mode]}"
             if name not in obj.PropertiesList:
                 obj.addProperty(kind, name, group, tip)
                 if default is not None:
                     setattr(obj, name, default)
-            obj.setEditorMode(name, mode)
+            else:
+                obj.setDocumentationOfProperty(name, tip)
+            obj.setEditorMode(name, 1 if mode == SEARCH_ONLY else 0 if mode in NOTES else mode)
+            if mode in NOTES:
+                obj.setPropertyStatus(name, "Output")    # an edit touches nothing
 
     @staticmethod
     def ensure_enumeration(obj, name, values):
@@ -75,37 +101,37 @@ class Chop(Proxy):
     """The settings and search result of one chop of one source object."""
     TYPE = "Chopper::Chop"
     PROPERTIES = (
-        ("App::PropertyLink", "Source", "Chop", "The object that was chopped (never modified)", None, 0),
-        ("App::PropertyLength", "PrinterX", "Printer", "Build volume, X", 200.0, 0),
-        ("App::PropertyLength", "PrinterY", "Printer", "Build volume, Y", 200.0, 0),
-        ("App::PropertyLength", "PrinterZ", "Printer", "Build volume, Z", 200.0, 0),
-        ("App::PropertyInteger", "BeamWidth", "Search", "Trees kept at each step of the beam search", 4, 0),
-        ("App::PropertyLength", "PlaneSpacing", "Search", "Distance between candidate cut offsets", 5.0, 0),
-        ("App::PropertyFloat", "WeightPart", "Objectives", "α_part: number of parts", 1.0, 0),
-        ("App::PropertyFloat", "WeightUtil", "Objectives", "α_util: printer utilization", 0.05, 0),
-        ("App::PropertyFloat", "WeightConnector", "Objectives", "α_connector: room for connectors", 1.0, 0),
-        ("App::PropertyFloat", "WeightFragility", "Objectives", "α_fragility: no thin fins (0 turns it off)", 1.0, 0),
-        ("App::PropertyFloat", "WeightSeam", "Objectives", "α_seam: seams in hidden places", 0.1, 0),
-        ("App::PropertyFloat", "WeightSymmetry", "Objectives", "α_symmetry: cuts that respect the model's symmetry", 0.25, 0),
-        ("App::PropertyFloat", "WeightStructure", "Objectives", "α_structure: no cuts through stressed sections (needs Upright)", 1.0, 0),
-        ("App::PropertyVector", "Upright", "Objectives", "Up direction as printed and used; (0,0,0): no structural analysis", None, 0),
-        ("App::PropertyLinkSubList", "AvoidSeams", "Objectives", "Faces of the source where seams should not run", None, 0),
-        ("App::PropertyLinkSubList", "PreferSeams", "Objectives", "Faces of the source where seams may run", None, 0),
-        ("App::PropertyEnumeration", "ConnectorType", "Connectors", "Joints on the cut faces", None, 0),
-        ("App::PropertyLength", "Circumradius", "Connectors", "Preferred connector circumradius (thin sections get smaller ones)", 5.0, 0),
-        ("App::PropertyLength", "MinCircumradius", "Connectors", "Smallest circumradius a thin section may take", 2.0, 0),
-        ("App::PropertyLength", "ConnectorLength", "Connectors", "How far a connector reaches into the mating piece", 10.0, 0),
-        ("App::PropertyLength", "Clearance", "Connectors", "Gap between peg and socket walls (per side)", 0.2, 0),
-        ("App::PropertyLength", "DepthClearance", "Connectors", "Gap at the bottom of a socket", 0.3, 0),
-        ("App::PropertyLength", "TipChamfer", "Connectors", "Chamfer on a peg's tip", 0.4, 0),
-        ("App::PropertyLength", "MinWall", "Connectors", "Material required around every socket", 1.2, 0),
-        ("App::PropertyInteger", "Seed", "Connectors", "Seed of the connector placement (annealing)", 0, 0),
-        ("App::PropertyBool", "Labels", "Labels", "Deboss each piece's number, and the number of the piece it joins (7→3), into its cut faces, clear of connectors and edges by MinWall", True, 0),
-        ("App::PropertyLength", "LabelHeight", "Labels", "Largest text height; a smaller face gets smaller text, down to 5 mm, else none (see each piece's LabelNotes)", 12.0, 0),
-        ("App::PropertyLength", "LabelDepth", "Labels", "How deep the labels are debossed", 0.6, 0),
-        ("App::PropertyLength", "BooleanFuzz", "Result", "Fuzzy value of the booleans that cut the pieces: 0 (exact) unless OCC's check of the source flags it (shapes.boolean_fuzz)", 0.0, 1),
-        ("App::PropertyString", "Plan", "Result", "The search's plan (JSON)", None, 1),
-        ("App::PropertyString", "Sections", "Result", "Cross-section components and why any has no connector (JSON)", None, 1),
+        ("App::PropertyLink", "Source", "Chop", QT_TRANSLATE_NOOP("App::Property", "The object that was chopped (never modified)"), None, 0),
+        ("App::PropertyLength", "PrinterX", "Printer", QT_TRANSLATE_NOOP("App::Property", "Build volume, X"), 200.0, 0),
+        ("App::PropertyLength", "PrinterY", "Printer", QT_TRANSLATE_NOOP("App::Property", "Build volume, Y"), 200.0, 0),
+        ("App::PropertyLength", "PrinterZ", "Printer", QT_TRANSLATE_NOOP("App::Property", "Build volume, Z"), 200.0, 0),
+        ("App::PropertyInteger", "BeamWidth", "Search", QT_TRANSLATE_NOOP("App::Property", "Trees kept at each step of the beam search"), 4, SEARCH_ONLY),
+        ("App::PropertyLength", "PlaneSpacing", "Search", QT_TRANSLATE_NOOP("App::Property", "Distance between candidate cut offsets"), 5.0, SEARCH_ONLY),
+        ("App::PropertyFloat", "WeightPart", "Objectives", QT_TRANSLATE_NOOP("App::Property", "α_part: number of parts"), 1.0, SEARCH_ONLY),
+        ("App::PropertyFloat", "WeightUtil", "Objectives", QT_TRANSLATE_NOOP("App::Property", "α_util: printer utilization"), 0.05, SEARCH_ONLY),
+        ("App::PropertyFloat", "WeightConnector", "Objectives", QT_TRANSLATE_NOOP("App::Property", "α_connector: room for connectors"), 1.0, SEARCH_ONLY),
+        ("App::PropertyFloat", "WeightFragility", "Objectives", QT_TRANSLATE_NOOP("App::Property", "α_fragility: no thin fins (0 turns it off)"), 1.0, SEARCH_ONLY),
+        ("App::PropertyFloat", "WeightSeam", "Objectives", QT_TRANSLATE_NOOP("App::Property", "α_seam: seams in hidden places"), 0.1, SEARCH_ONLY),
+        ("App::PropertyFloat", "WeightSymmetry", "Objectives", QT_TRANSLATE_NOOP("App::Property", "α_symmetry: cuts that respect the model's symmetry"), 0.25, SEARCH_ONLY),
+        ("App::PropertyFloat", "WeightStructure", "Objectives", QT_TRANSLATE_NOOP("App::Property", "α_structure: no cuts through stressed sections (needs Upright)"), 1.0, SEARCH_ONLY),
+        ("App::PropertyVector", "Upright", "Objectives", QT_TRANSLATE_NOOP("App::Property", "Up direction as printed and used; (0,0,0): no structural analysis"), None, SEARCH_ONLY),
+        ("App::PropertyLinkSubList", "AvoidSeams", "Objectives", QT_TRANSLATE_NOOP("App::Property", "Faces of the source where seams should not run"), None, SEARCH_ONLY),
+        ("App::PropertyLinkSubList", "PreferSeams", "Objectives", QT_TRANSLATE_NOOP("App::Property", "Faces of the source where seams may run"), None, SEARCH_ONLY),
+        ("App::PropertyEnumeration", "ConnectorType", "Connectors", QT_TRANSLATE_NOOP("App::Property", "Joints on the cut faces"), None, ON_PLACEMENT),
+        ("App::PropertyLength", "Circumradius", "Connectors", QT_TRANSLATE_NOOP("App::Property", "Preferred connector circumradius (thin sections get smaller ones)"), 5.0, 0),
+        ("App::PropertyLength", "MinCircumradius", "Connectors", QT_TRANSLATE_NOOP("App::Property", "Smallest circumradius a thin section may take"), 2.0, ON_PLACEMENT),
+        ("App::PropertyLength", "ConnectorLength", "Connectors", QT_TRANSLATE_NOOP("App::Property", "How far a connector reaches into the mating piece"), 10.0, 0),
+        ("App::PropertyLength", "Clearance", "Connectors", QT_TRANSLATE_NOOP("App::Property", "Gap between peg and socket walls (per side)"), 0.2, 0),
+        ("App::PropertyLength", "DepthClearance", "Connectors", QT_TRANSLATE_NOOP("App::Property", "Gap at the bottom of a socket"), 0.3, 0),
+        ("App::PropertyLength", "TipChamfer", "Connectors", QT_TRANSLATE_NOOP("App::Property", "Chamfer on a peg's tip"), 0.4, 0),
+        ("App::PropertyLength", "MinWall", "Connectors", QT_TRANSLATE_NOOP("App::Property", "Material required around every socket"), 1.2, 0),
+        ("App::PropertyInteger", "Seed", "Connectors", QT_TRANSLATE_NOOP("App::Property", "Seed of the connector placement (annealing)"), 0, ON_PLACEMENT),
+        ("App::PropertyBool", "Labels", "Labels", QT_TRANSLATE_NOOP("App::Property", "Deboss each piece's number, and the number of the piece it joins (7→3), into its cut faces, clear of connectors and edges by MinWall"), True, 0),
+        ("App::PropertyLength", "LabelHeight", "Labels", QT_TRANSLATE_NOOP("App::Property", "Largest text height; a smaller face gets smaller text, down to 5 mm, else none (see each piece's LabelNotes)"), 12.0, 0),
+        ("App::PropertyLength", "LabelDepth", "Labels", QT_TRANSLATE_NOOP("App::Property", "How deep the labels are debossed"), 0.6, 0),
+        ("App::PropertyLength", "BooleanFuzz", "Result", QT_TRANSLATE_NOOP("App::Property", "Fuzzy value of the booleans that cut the pieces: 0 (exact) unless OCC's check of the source flags it (shapes.boolean_fuzz)"), 0.0, 1),
+        ("App::PropertyString", "Plan", "Result", QT_TRANSLATE_NOOP("App::Property", "The search's plan (JSON)"), None, 1),
+        ("App::PropertyString", "Sections", "Result", QT_TRANSLATE_NOOP("App::Property", "Cross-section components and why any has no connector (JSON)"), None, 1),
     )
     CONNECTOR_TYPES = ["Auto", "Pentagon", "Key", "Dowel", "None"]
 
@@ -130,9 +156,9 @@ class CutPlane(Proxy):
     Moving it and recomputing re-cuts the pieces on either side."""
     TYPE = "Chopper::CutPlane"
     PROPERTIES = (
-        ("App::PropertyLink", "Chop", "Cut", "The chop this plane belongs to", None, 1),
-        ("App::PropertyInteger", "Splits", "Cut", "Number of the part (in the plan) this plane splits", 0, 1),
-        ("App::PropertyLength", "Size", "Cut", "Side of the square drawn for the plane", 100.0, 0),
+        ("App::PropertyLink", "Chop", "Cut", QT_TRANSLATE_NOOP("App::Property", "The chop this plane belongs to"), None, 1),
+        ("App::PropertyInteger", "Splits", "Cut", QT_TRANSLATE_NOOP("App::Property", "Number of the part (in the plan) this plane splits"), 0, 1),
+        ("App::PropertyLength", "Size", "Cut", QT_TRANSLATE_NOOP("App::Property", "Side of the square drawn for the plane"), 100.0, 0),
     )
 
     def execute(self, obj):
@@ -152,23 +178,23 @@ class Piece(Proxy):
     """One printable part: the Chop's source solid intersected with its BSP cell (OCC)."""
     TYPE = "Chopper::Piece"
     PROPERTIES = (
-        ("App::PropertyLink", "Chop", "Piece", "The chop this piece belongs to", None, 1),
-        ("App::PropertyLinkList", "Cuts", "Piece", "Cut planes bounding this piece, root first", None, 1),
-        ("App::PropertyIntegerList", "Sides", "Piece", "Per cut: -1 keeps n·x ≤ d, +1 keeps n·x ≥ d", None, 1),
-        ("App::PropertyFloatList", "SearchFrame", "Piece", "Box axes the search fitted the piece in (9 numbers)", None, 2),
-        ("App::PropertyBool", "FitsPrinter", "Print", "The piece fits the printer in PrintRotation", False, 1),
-        ("App::PropertyVector", "PrintExtents", "Print", "Extents (mm) on the printer in PrintRotation", None, 1),
-        ("App::PropertyRotation", "PrintRotation", "Print", "Rotation that lays the piece on the printer", None, 1),
-        ("App::PropertyLinkList", "Connectors", "Piece", "Connectors whose peg, socket or hole this piece carries", None, 1),
-        ("App::PropertyStringList", "ConnectorIssues", "Piece", "Connectors that break MinWall on this piece (empty: all good)", None, 1),
-        ("App::PropertyStringList", "LabelNotes", "Labels", "Per cut face: the label debossed there and its height, or why there is none", None, 1),
-        ("App::PropertyFloat", "LabelVolume", "Labels", "Volume (mm³) the labels take out of the piece", 0.0, 2),
-        ("App::PropertyString", "LabelOutlines", "Labels", "The labels' outlines and planes (JSON: cad.labels.label_piece)", "", 2),
+        ("App::PropertyLink", "Chop", "Piece", QT_TRANSLATE_NOOP("App::Property", "The chop this piece belongs to"), None, 1),
+        ("App::PropertyLinkList", "Cuts", "Piece", QT_TRANSLATE_NOOP("App::Property", "Cut planes bounding this piece, root first"), None, 1),
+        ("App::PropertyIntegerList", "Sides", "Piece", QT_TRANSLATE_NOOP("App::Property", "Per cut: -1 keeps n·x ≤ d, +1 keeps n·x ≥ d"), None, 1),
+        ("App::PropertyFloatList", "SearchFrame", "Piece", QT_TRANSLATE_NOOP("App::Property", "Box axes the search fitted the piece in (9 numbers)"), None, 2),
+        ("App::PropertyBool", "FitsPrinter", "Print", QT_TRANSLATE_NOOP("App::Property", "The piece fits the printer in PrintRotation"), False, 1),
+        ("App::PropertyVector", "PrintExtents", "Print", QT_TRANSLATE_NOOP("App::Property", "Extents (mm) on the printer in PrintRotation"), None, 1),
+        ("App::PropertyRotation", "PrintRotation", "Print", QT_TRANSLATE_NOOP("App::Property", "Rotation that lays the piece on the printer"), None, 1),
+        ("App::PropertyLinkList", "Connectors", "Piece", QT_TRANSLATE_NOOP("App::Property", "Connectors whose peg, socket or hole this piece carries"), None, 1),
+        ("App::PropertyStringList", "ConnectorIssues", "Piece", QT_TRANSLATE_NOOP("App::Property", "Connectors that break MinWall on this piece (empty: all good)"), None, 1),
+        ("App::PropertyStringList", "LabelNotes", "Labels", QT_TRANSLATE_NOOP("App::Property", "Per cut face: the label debossed there and its height, or why there is none"), None, 1),
+        ("App::PropertyFloat", "LabelVolume", "Labels", QT_TRANSLATE_NOOP("App::Property", "Volume (mm³) the labels take out of the piece"), 0.0, 2),
+        ("App::PropertyString", "LabelOutlines", "Labels", QT_TRANSLATE_NOOP("App::Property", "The labels' outlines and planes (JSON: cad.labels.label_piece)"), "", 2),
     )
 
     def execute(self, obj):
         fuzz = obj.Chop.BooleanFuzz.Value
-        raw = shapes.cut_piece(obj.Chop.Source.Shape, self.steps(obj), fuzz)
+        raw = shapes.cut_piece(source_shape(obj.Chop.Source), self.steps(obj), fuzz)
         shape, issues = Connector.apply(raw, obj, obj.Connectors, fuzz)
         obj.ConnectorIssues = issues
         shape = self.labelled(obj, shape)
@@ -227,19 +253,19 @@ class Connector(Proxy):
     plane when the plane moves."""
     TYPE = "Chopper::Connector"
     PROPERTIES = (
-        ("App::PropertyLink", "Chop", "Connector", "The chop this connector belongs to", None, 1),
-        ("App::PropertyLink", "Cut", "Connector", "The cut plane it sits on", None, 1),
-        ("App::PropertyLinkHidden", "Male", "Connector", "The piece carrying the peg (dowel: the piece below)", None, 1),
-        ("App::PropertyLinkHidden", "Female", "Connector", "The piece carrying the socket", None, 1),
-        ("App::PropertyEnumeration", "Type", "Connector", "Pentagon (peg and socket), Key (tongue and groove, for thin walls) or Dowel (pin and holes)", None, 1),
-        ("App::PropertyInteger", "Section", "Connector", "Its cross-section component: index into the Chop's Sections", 0, 1),
-        ("App::PropertyPlacement", "PlanePlacement", "Connector", "Place on the cut plane, in the plane's coordinates", None, 0),
-        ("App::PropertyLength", "Circumradius", "Size", "Peg (or pin) circumradius; a key's half-length (its width is half this)", 5.0, 0),
-        ("App::PropertyLength", "Length", "Size", "How far it reaches into the mating piece", 10.0, 0),
-        ("App::PropertyLength", "Clearance", "Size", "Gap between peg and socket walls", 0.2, 0),
-        ("App::PropertyLength", "DepthClearance", "Size", "Gap at the bottom of the socket", 0.3, 0),
-        ("App::PropertyLength", "TipChamfer", "Size", "Chamfer on the peg's tip", 0.4, 0),
-        ("App::PropertyLength", "MinWall", "Size", "Material required around the socket (a key's groove: this, or the key's width where less)", 1.2, 0),
+        ("App::PropertyLink", "Chop", "Connector", QT_TRANSLATE_NOOP("App::Property", "The chop this connector belongs to"), None, 1),
+        ("App::PropertyLink", "Cut", "Connector", QT_TRANSLATE_NOOP("App::Property", "The cut plane it sits on"), None, 1),
+        ("App::PropertyLinkHidden", "Male", "Connector", QT_TRANSLATE_NOOP("App::Property", "The piece carrying the peg (dowel: the piece below)"), None, 1),
+        ("App::PropertyLinkHidden", "Female", "Connector", QT_TRANSLATE_NOOP("App::Property", "The piece carrying the socket"), None, 1),
+        ("App::PropertyEnumeration", "Type", "Connector", QT_TRANSLATE_NOOP("App::Property", "Pentagon (peg and socket), Key (tongue and groove, for thin walls) or Dowel (pin and holes)"), None, 1),
+        ("App::PropertyInteger", "Section", "Connector", QT_TRANSLATE_NOOP("App::Property", "Its cross-section component: index into the Chop's Sections"), 0, 1),
+        ("App::PropertyPlacement", "PlanePlacement", "Connector", QT_TRANSLATE_NOOP("App::Property", "Place on the cut plane, in the plane's coordinates"), None, 0),
+        ("App::PropertyLength", "Circumradius", "Size", QT_TRANSLATE_NOOP("App::Property", "Peg (or pin) circumradius; a key's half-length (its width is half this)"), 5.0, 0),
+        ("App::PropertyLength", "Length", "Size", QT_TRANSLATE_NOOP("App::Property", "How far it reaches into the mating piece"), 10.0, 0),
+        ("App::PropertyLength", "Clearance", "Size", QT_TRANSLATE_NOOP("App::Property", "Gap between peg and socket walls"), 0.2, 0),
+        ("App::PropertyLength", "DepthClearance", "Size", QT_TRANSLATE_NOOP("App::Property", "Gap at the bottom of the socket"), 0.3, 0),
+        ("App::PropertyLength", "TipChamfer", "Size", QT_TRANSLATE_NOOP("App::Property", "Chamfer on the peg's tip"), 0.4, 0),
+        ("App::PropertyLength", "MinWall", "Size", QT_TRANSLATE_NOOP("App::Property", "Material required around the socket (a key's groove: this, or the key's width where less)"), 1.2, 0),
     )
     TYPES = ["Pentagon", "Dowel", "Key"]
 
@@ -281,14 +307,16 @@ class Connector(Proxy):
         it, or a peg whose footprint is not on this piece's face. ``fuzz``: the Chop's
         BooleanFuzz (0: exact booleans)."""
         fuzzy = (fuzz,) if fuzz else ()
-        fuse, cut, issues = [], [], []
-        for c, place, size, (adds, takes, check, what) in Connector.tools(piece, connectors):
+        fuse, cut, checks = [], [], []
+        tools = Connector.tools(piece, connectors)
+        for c, place, size, (adds, takes, check, what) in tools:
             fuse += [joints.placed(p, place) for p in adds]
             cut += [joints.placed(p, place) for p in takes]
-            check = joints.placed(check, place)
-            outside = check.cut(raw, *fuzzy).Volume
-            if outside > 1e-4 * check.Volume:
-                issues.append(_issue(c, what, size, outside))
+            checks.append(joints.placed(check, place))
+        issues = [_issue(c, what, size, outside)
+                  for (c, _, size, (_, _, _, what)), check, outside
+                  in zip(tools, checks, _outside(checks, raw, fuzzy))
+                  if outside > 1e-4 * check.Volume]
         shape = raw
         if fuse:
             shape = shape.fuse(fuse, *fuzzy)
@@ -303,6 +331,33 @@ class Connector(Proxy):
     def volume_change(obj):
         """Volume (mm³) this connector adds to the pieces it joins (see core.joints)."""
         return core_joints.volume_change(Connector.size(obj))
+
+
+def _outside(envelopes, shape, fuzzy):
+    """[mm³] of each envelope outside the shape. Envelopes whose boxes meet no other's are cut
+    by the shape in one boolean (one per envelope cost 0.2 s each on a B-spline vase piece), each
+    solid of the result counted to the one envelope whose box holds it."""
+    boxes = [e.BoundBox for e in envelopes]
+    apart = [k for k, box in enumerate(boxes)
+             if not any(j != k and box.intersect(other) for j, other in enumerate(boxes))]
+    volumes = [None] * len(envelopes)
+    if len(apart) > 1:
+        volumes = [0.0 if k in apart else None for k in range(len(envelopes))]
+        rest = Part.makeCompound([envelopes[k] for k in apart]).cut(shape, *fuzzy)
+        for solid in rest.Solids:
+            holders = [k for k in apart if _holds(boxes[k], solid.BoundBox)]
+            if len(holders) != 1:            # cannot tell: measure these one by one
+                volumes = [None] * len(envelopes)
+                break
+            volumes[holders[0]] += solid.Volume
+    return [envelopes[k].cut(shape, *fuzzy).Volume if v is None else v
+            for k, v in enumerate(volumes)]
+
+
+def _holds(box, inner, tolerance=1e-6):
+    return (box.XMin - tolerance <= inner.XMin and inner.XMax <= box.XMax + tolerance
+            and box.YMin - tolerance <= inner.YMin and inner.YMax <= box.YMax + tolerance
+            and box.ZMin - tolerance <= inner.ZMin and inner.ZMax <= box.ZMax + tolerance)
 
 
 def _issue(connector, what, size, outside):
@@ -336,6 +391,29 @@ class MeshPiece(Piece):
 def _matrix(placement):
     """(4, 4) numpy matrix of a FreeCAD placement."""
     return np.array(placement.toMatrix().A, float).reshape(4, 4)
+
+
+def source_shape(obj):
+    """A document object's shape where the 3D view shows it: through Part.getShape, which
+    follows an App::Link (and its placement) to what it links, and moved by the placements of
+    the containers (App::Part) holding the object. A copy: the object is never changed."""
+    shape = Part.getShape(obj)
+    parent = obj.getParentGeoFeatureGroup()
+    while parent is not None:
+        shape.Placement = parent.Placement.multiply(shape.Placement)
+        parent = parent.getParentGeoFeatureGroup()
+    return shape
+
+
+def members(chop, proxy_class):
+    """The chop's objects of a feature class (its planes, pieces or connectors), by Name. Cheap
+    enough for the tree (the view provider's claimChildren): only the Chop's in-list is read.
+    Objects deleted but kept for undo stay in InList on FreeCAD 1.0 with Name None: they are
+    not the chop's any more."""
+    live = (chop.Document.getObject(o.Name) if o.Name else None for o in chop.InList)
+    found = {o.Name: o for o in live
+             if o is not None and isinstance(getattr(o, "Proxy", None), proxy_class)}
+    return [found[name] for name in sorted(found)]
 
 
 def plan_of(chop):

@@ -9,7 +9,7 @@ import FreeCAD as App
 import Part
 
 from ..core.part import prepare_mesh
-from . import shapes
+from . import features, shapes
 
 CAD_SUFFIXES = (".step", ".stp", ".brep", ".brp")
 DOCUMENT_SUFFIXES = (".fcstd",)
@@ -229,7 +229,7 @@ def _read_document(path, object_label, warnings):
                 names = ", ".join(sorted(o.Label for o in candidates)) or "none"
                 raise shapes.ShapeError(f"no solid labelled '{object_label}' in {path} "
                                         f"(solids: {names})")
-            return chosen[0].Shape.copy()
+            return features.source_shape(chosen[0])    # where FreeCAD shows it
         if not candidates:
             raise shapes.ShapeError(f"{path} holds no solid object (only sketches, faces or "
                                     "shells); make the model a closed solid in FreeCAD (e.g. "
@@ -238,7 +238,7 @@ def _read_document(path, object_label, warnings):
         if len(candidates) > 1:
             warnings.append(f"{len(candidates)} solid objects in {path}; chopping the largest, "
                             f"'{largest.Label}' (choose another with --object LABEL)")
-        return largest.Shape.copy()
+        return features.source_shape(largest)
     finally:
         App.closeDocument(doc.Name)
 

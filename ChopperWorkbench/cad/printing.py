@@ -6,7 +6,6 @@ import os
 
 import numpy as np
 
-import MeshPart
 
 from ..core import printpose
 from . import features, shapes
@@ -123,13 +122,10 @@ def print_mesh(obj, matrix):
     """The object's triangles (trimesh) moved by ``matrix`` and onto z = 0 exactly (a solid's
     chords may sit inside its box)."""
     from . import meshes
-    from .export import STL_DEFLECTION_MM       # as fine as the pieces' own STL files
     if isinstance(obj.Proxy, features.MeshPiece):
         mesh = meshes.to_trimesh(obj.Mesh)
     else:
-        mesh = meshes.to_trimesh(MeshPart.meshFromShape(
-            Shape=obj.Shape.copy(), LinearDeflection=STL_DEFLECTION_MM, AngularDeflection=0.2,
-            Relative=False))
+        mesh = meshes.to_trimesh(shapes.fine_mesh(obj.Shape))    # as the piece's STL file
     mesh.apply_transform(matrix)
     mesh.apply_translation(-mesh.bounds[0])
     return mesh
@@ -169,7 +165,8 @@ def explode_offsets(chop, factor=1.0):
     first cut opens widest and the hierarchy reads); a dowel pin halfway between its two pieces,
     a peg with the piece that carries it."""
     source = chop.Source
-    box = source.Mesh.BoundBox if source.isDerivedFrom("Mesh::Feature") else source.Shape.BoundBox
+    box = (source.Mesh.BoundBox if source.isDerivedFrom("Mesh::Feature")
+           else features.source_shape(source).BoundBox)
     reach = SPREAD * factor * box.DiagonalLength
     moved = {}
     for piece in pieces_of(chop):

@@ -321,13 +321,9 @@ def _reach(source):
 def _write_source(source, path):
     """The source as STL: its mesh, or its solid tessellated as the pieces' STL files are."""
     from ..core import meshcut
-    from . import meshes
-    from .export import STL_DEFLECTION_MM
+    from . import meshes, shapes
     if source.isDerivedFrom("Mesh::Feature"):
         mesh = meshes.to_trimesh(source.Mesh)
     else:
-        import MeshPart
-        mesh = meshes.to_trimesh(MeshPart.meshFromShape(
-            Shape=source.Shape, LinearDeflection=STL_DEFLECTION_MM, AngularDeflection=0.2,
-            Relative=False))
+        mesh = meshes.to_trimesh(shapes.fine_mesh(features.source_shape(source)))
     meshcut.write_stl(path, mesh)

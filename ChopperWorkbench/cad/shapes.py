@@ -1,6 +1,7 @@
 """The pure shape API: OCC cutting, tessellation and fit measurement on Part.Shape objects.
 The document features call these; nothing here touches a document."""
 
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,6 +45,36 @@ def has_curves(shape):
                 and all(isinstance(edge.Curve, Part.Line) for edge in shape.Edges))
 
 
+STL_DEFLECTION_MM = 0.05        # chord error of the pieces' STL/3MF files and plates
+
+
+def fine_mesh(shape):
+    """A FreeCAD Mesh of the shape at the STL files' deflection (the caller's own copy): the
+    pieces' STL files, their plates and chop.scad's source are cut from it."""
+    return _once(("fine",), shape, lambda: MeshPart.meshFromShape(
+        Shape=shape.copy(), LinearDeflection=STL_DEFLECTION_MM, AngularDeflection=0.2,
+        Relative=False)).copy()
+
+
+# The export tessellates each piece several times the same way (its print pose, its fit on the
+# bed, its plate, its STL file: 5 meshes of each vase piece, 6 s of 70): each is made once.
+_TESSELLATIONS = OrderedDict()      # (kind, shape hash) -> (shape, result)
+_TESSELLATIONS_KEPT = 16
+
+
+def _once(kind, shape, make):
+    key = (kind, shape.hashCode())
+    hit = _TESSELLATIONS.get(key)
+    if hit is not None and hit[0].isEqual(shape):
+        _TESSELLATIONS.move_to_end(key)
+        return hit[1]
+    result = make()
+    _TESSELLATIONS[key] = (shape, result)    # held: its hash is not reused while it is kept
+    while len(_TESSELLATIONS) > _TESSELLATIONS_KEPT:
+        _TESSELLATIONS.popitem(last=False)
+    return result
+
+
 def tessellate(shape, deflection, angular=0.35):
     """Triangle mesh of the shape (closed for a solid; faces keep their orientation):
     (vertices (n, 3) mm, faces (m, 3) int). Meshes a copy: OCC would otherwise store the
@@ -53,15 +84,21 @@ def tessellate(shape, deflection, angular=0.35):
 
 
 def tessellate_faces(shape, deflection, angular=0.35):
-    """Like tessellate, with (m,) the index into shape.Faces of the face each triangle lies on."""
-    mesh = MeshPart.meshFromShape(Shape=shape.copy(), LinearDeflection=deflection,
-                                  AngularDeflection=angular, Relative=False, Segments=True)
-    points, facets = mesh.Topology
-    face_of = np.full(len(facets), -1, np.int64)
-    for i in range(mesh.countSegments()):   # segment i is the i-th B-rep face
-        face_of[np.asarray(mesh.getSegment(i), np.int64)] = i
-    return (np.array([(p.x, p.y, p.z) for p in points], float).reshape(-1, 3),
-            np.array(facets, np.int64).reshape(-1, 3), face_of)
+    """Like tessellate, with (m,) the index into shape.Faces of the face each triangle lies on.
+    The arrays are shared by every caller (made once per shape): read-only."""
+    def make():
+        mesh = MeshPart.meshFromShape(Shape=shape.copy(), LinearDeflection=deflection,
+                                      AngularDeflection=angular, Relative=False, Segments=True)
+        points, facets = mesh.Topology
+        face_of = np.full(len(facets), -1, np.int64)
+        for i in range(mesh.countSegments()):   # segment i is the i-th B-rep face
+            face_of[np.asarray(mesh.getSegment(i), np.int64)] = i
+        arrays = (np.array([(p.x, p.y, p.z) for p in points], float).reshape(-1, 3),
+                  np.array(facets, np.int64).reshape(-1, 3), face_of)
+        for array in arrays:
+            array.setflags(write=False)
+        return arrays
+    return _once(("faces", float(deflection), float(angular)), shape, make)
 
 
 def precise_volume(shape):

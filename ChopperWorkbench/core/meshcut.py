@@ -330,6 +330,16 @@ def bodies(mesh):
             for b in order]
 
 
+def voids_note(mesh, solids):
+    """"" or why FreeCAD counts more bodies in this mesh than the ``solids`` it holds (Meshes >
+    Split by components counts each connected surface: a void inside a solid is one more)."""
+    surfaces = int(_body_labels(mesh.faces).max()) + 1 if len(mesh.faces) else 0
+    if surfaces <= solids:
+        return ""
+    return (f" ({surfaces} connected surfaces, as FreeCAD's Split by components counts them: "
+            f"{surfaces - solids} of them enclose voids inside these solids)")
+
+
 def _reverse(faces, flipped, labels, bodies, original):
     mask = bodies[labels]
     faces[mask] = faces[mask][:, ::-1]

@@ -12,6 +12,7 @@ import traceback
 import FreeCAD
 import FreeCADGui
 
+from .. import dependencies
 from ..dependencies import requirements
 from .selection import chop_source, selected_chop
 
@@ -63,26 +64,28 @@ def user_packages_dir():
 
 
 def _pip_python():
-    """A Python matching FreeCAD's own (compiled wheels must fit its ABI).
-
-    Bundled builds (Windows, macOS, AppImage) ship one in FreeCAD's bin folder;
-    distribution builds use the system Python of FreeCAD's version.
-    """
+    """The interpreter of the running FreeCAD's Python (compiled wheels must fit its ABI, and
+    the install resolves against its numpy and scipy). Bundled builds (Windows, macOS,
+    AppImage) ship one in FreeCAD's bin folder; distribution builds link the system Python,
+    whose prefix sys.base_prefix gives (sys.executable is FreeCAD itself)."""
     exe = ".exe" if sys.platform == "win32" else ""
-    for name in ("python3", "python"):
-        path = os.path.join(FreeCAD.getHomePath(), "bin", name + exe)
+    version = "%d.%d" % sys.version_info[:2]
+    candidates = [os.path.join(FreeCAD.getHomePath(), "bin", name + exe)
+                  for name in ("python3", "python")]
+    candidates.append(os.path.join(sys.base_prefix, "python.exe") if sys.platform == "win32"
+                      else os.path.join(sys.base_prefix, "bin", "python" + version))
+    for path in candidates:
         if os.path.isfile(path):
             return '"%s"' % path if " " in path else path
-    return "python%d.%d" % sys.version_info[:2]
+    return "python" + version
 
 
 def install_hint(missing):
-    """The command line that installs `missing` where FreeCAD will find them."""
-    return '%s -m pip install --target "%s" %s' % (
-        _pip_python(),
-        user_packages_dir(),
-        " ".join(missing),
-    )
+    """The command line that installs `missing` where FreeCAD will find them: dependencies.py
+    run by FreeCAD's own Python, which pins that Python's numpy and scipy while pip resolves
+    and installs only what is missing (a bare `pip install --target` would add numpy 2)."""
+    script = os.path.abspath(dependencies.__file__)
+    return '%s "%s" "%s" %s' % (_pip_python(), script, user_packages_dir(), " ".join(missing))
 
 
 def missing_message(missing):

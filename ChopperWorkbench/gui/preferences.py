@@ -5,6 +5,7 @@ settings, and the user's own printer presets, kept in FreeCAD's parameters
 Qt is imported only by the page, so that defaults() works wherever FreeCAD does."""
 
 import json
+import os
 
 import FreeCAD
 
@@ -12,6 +13,9 @@ translate = FreeCAD.Qt.translate
 QT_TRANSLATE_NOOP = FreeCAD.Qt.QT_TRANSLATE_NOOP
 
 PARAM_PATH = "User parameter:BaseApp/Preferences/Mod/Chopper"
+# The preferences dialog looks for its group's icon as preferences-<group>.svg on the icon path.
+ICON_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
+    os.path.abspath(__file__)))), "Resources", "icons")
 CUSTOM = "Custom"
 
 # Build volumes (mm), as the makers state them.
@@ -244,5 +248,6 @@ def register():
     global _registered
     if not _registered:
         import FreeCADGui
+        FreeCADGui.addIconPath(ICON_DIR)          # preferences-chopper.svg
         FreeCADGui.addPreferencePage(PreferencesPage, QT_TRANSLATE_NOOP("QObject", "Chopper"))
         _registered = True

@@ -1,16 +1,24 @@
-"""The Chop task panel: printer, search and connector settings, seams from faces picked in the
-3D view; OK runs the search in a worker thread (the GUI stays live, with progress and Cancel)
-and adds the result as one undo step. Cancel or a failure leaves the document as it was."""
+"""The Chop task panel: printer, search, connector and label settings, seams from faces picked
+in the 3D view, and before OK what the printer means for the model (the fewest pieces it can
+take, a rough time). OK runs the search in a worker process (cad.search_process, every core;
+the GUI stays live, showing the best tree's cut planes as a temporary preview, with Cancel),
+then adds the result as one undo step through Gui.doCommand, so that a macro records the chop
+as a call of cad.document.chop. Cancel or a failure leaves the document as it was."""
 
+import math
 import threading
+import time
 import traceback
+
+import numpy as np
 
 import FreeCAD
 import FreeCADGui
 from PySide import QtCore, QtGui
 
 from ..cad import document, features
-from ..core.connectors import ConnectorSettings
+from ..core import obb
+from ..core.objectives import default_weights
 from . import preferences
 
 translate = FreeCAD.Qt.translate
@@ -20,6 +28,18 @@ TYPES = [("auto", "Pegs, keys on thin walls"), ("pentagon", "Pentagonal peg and 
          ("none", "None (glue)")]
 POLL_MS = 100
 ACTIVE = []     # the panel on screen, for scripts and tests: ACTIVE[0]
+# A printer on which the model needs more pieces than this by its volume alone is refused: the
+# wrong units or a typo (a search that long would run for hours).
+MAX_PIECES = 300
+MAX_SIDE = 100000.0        # mm
+CANCEL_WAIT_S = 0.5        # Cancel waits this long for the worker thread, then leaves it
+# The weights the panel offers (structure goes with the up direction), and their labels.
+WEIGHTS = [("part", "Number of parts"), ("util", "Printer utilization"),
+           ("connector", "Room for connectors"), ("fragility", "No thin fins"),
+           ("seam", "Hidden seams"), ("symmetry", "Symmetry")]
+# Rough search time (s): this × beam width × candidate offsets per normal × cuts, over the
+# cores; measured on the shelf bracket and the corpus' chair (2 cores).
+SECONDS_PER_CANDIDATE_ROW = 0.03
 
 
 def _spin(value, low, high, step=1.0, decimals=2, suffix=" mm"):
@@ -41,48 +61,100 @@ class ChopTaskPanel:
         self.doc = source.Document
         self.job = self.worker = None
         self.cancel = threading.Event()
-        self.progress = None
+        self.progress = self._shown = None
         self.error = None
         self.chop = None
-        self.avoid, self.prefer = [], []
+        self.preview = None
+        self.started = None
         self.timer = QtCore.QTimer()
         self.timer.timeout.connect(self._poll)
-        self.form = self._build_form(self._defaults(previous))
+        self.geometry = _Geometry.of(source)
+        defaults = self._defaults(source, previous)
+        self.avoid, self.prefer = list(defaults["avoid"]), list(defaults["prefer"])
+        self.form = self._build_form(defaults)
+        self._printer_changed()
         ACTIVE[:] = [self]
 
     # ----------------------------------------------------------------- the form
 
     @staticmethod
-    def _defaults(previous):
-        """The user's preferred settings, or those of the Chop being edited."""
+    def _defaults(source, previous):
+        """The user's preferred settings, or every setting of the Chop being edited."""
         values = preferences.defaults()
-        if previous is not None:
-            values.update(printer=tuple(float(v) for v in features.Chop.printer(previous)),
-                          printer_name=None, beam_width=previous.BeamWidth,
-                          plane_spacing=previous.PlaneSpacing.Value,
-                          connector_radius=previous.Circumradius.Value,
-                          min_connector_radius=previous.MinCircumradius.Value,
-                          clearance=previous.Clearance.Value,
-                          depth_clearance=previous.DepthClearance.Value,
-                          connector_type=previous.ConnectorType.lower())
+        values.update(connector_type="auto", depth_clearance=0.3, connector_length=0.0,
+                      min_wall=1.2, seed=0, labels=True, upright=None, structure=1.0,
+                      weights=default_weights(), avoid=[], prefer=[], result=None)
+        if previous is None:
+            return values
+        printer = tuple(float(v) for v in features.Chop.printer(previous))
+        named = [name for name, size in preferences.all_presets() if tuple(size) == printer]
+        radius = previous.Circumradius.Value
+        length = previous.ConnectorLength.Value
+        up = tuple(previous.Upright)
+        weights = {name: float(getattr(previous, prop))
+                   for name, prop in features.Chop.WEIGHTS.items()}
+        if previous.ConnectorType == "None":        # 0 there means glue, not the user's weight
+            weights["connector"] = default_weights()["connector"]
+        values.update(
+            printer=printer, printer_name=named[0] if named else CUSTOM,
+            beam_width=previous.BeamWidth, plane_spacing=previous.PlaneSpacing.Value,
+            connector_radius=radius, min_connector_radius=previous.MinCircumradius.Value,
+            clearance=previous.Clearance.Value, depth_clearance=previous.DepthClearance.Value,
+            connector_type=previous.ConnectorType.lower(),
+            connector_length=0.0 if abs(length - 2 * radius) < 1e-9 else length,
+            min_wall=previous.MinWall.Value, seed=int(previous.Seed),
+            labels=bool(previous.Labels), upright=up if any(up) else None,
+            structure=weights["structure"] if any(up) else 1.0, weights=weights,
+            avoid=_faces(previous.AvoidSeams, source), prefer=_faces(previous.PreferSeams, source),
+            result=features.plan_of(previous).objective)
         return values
 
     def _build_form(self, defaults):
         form = QtGui.QWidget()
         form.setWindowTitle(translate("Chopper", "Chop"))
-        layout = QtGui.QVBoxLayout(form)
+        outer = QtGui.QVBoxLayout(form)
+        outer.setContentsMargins(0, 0, 0, 0)
+        # What the panel says comes first, where it stays in view; the fields scroll below.
+        self.status = QtGui.QLabel(translate("Chopper", "Chop '{0}': press OK to search.")
+                                   .format(self.source.Label))
+        self.estimate = QtGui.QLabel()
+        # The parts of the best tree that fit, of its parts. Not a busy bar: its animation
+        # costs FreeCAD's process half a core (measured under Xvfb), taken from the search.
+        self.bar = QtGui.QProgressBar()
+        self.bar.setFormat(translate("Chopper", "%v of %m parts fit"))
+        self.bar.hide()
+        for label in (self.status, self.estimate):
+            label.setWordWrap(True)
+            label.setSizePolicy(QtGui.QSizePolicy.Ignored, QtGui.QSizePolicy.Preferred)
+            outer.addWidget(label)
+        outer.addWidget(self.bar)
+        if defaults["result"]:
+            last = QtGui.QLabel(translate("Chopper", "Last result: {0}")
+                                .format(_terms(defaults["result"])))
+            last.setWordWrap(True)
+            last.setSizePolicy(QtGui.QSizePolicy.Ignored, QtGui.QSizePolicy.Preferred)
+            outer.addWidget(last)
+        self.fields = QtGui.QWidget()
+        layout = QtGui.QVBoxLayout(self.fields)
+        layout.setContentsMargins(0, 0, 0, 0)
+        scroll = QtGui.QScrollArea()
+        scroll.setWidgetResizable(True)
+        scroll.setFrameShape(QtGui.QFrame.NoFrame)
+        scroll.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
+        scroll.setWidget(self.fields)
+        outer.addWidget(scroll, 1)
 
-        printer = QtGui.QGroupBox(translate("Chopper", "Printer"))
-        grid = QtGui.QFormLayout(printer)
+        printer, grid = _group(translate("Chopper", "Printer"), layout)
         self.preset = QtGui.QComboBox()
         self.presets = preferences.all_presets()
         for name, _ in self.presets:
             self.preset.addItem(name)
         self.preset.addItem(translate("Chopper", CUSTOM))
-        self.size = [_spin(v, 1.0, 10000.0, 5.0, 1) for v in defaults["printer"]]
+        # From 0, so that a 0 typed is refused with a message rather than silently clamped.
+        self.size = [_spin(v, 0.0, MAX_SIDE, 5.0, 1) for v in defaults["printer"]]
         grid.addRow(translate("Chopper", "Preset"), self.preset)
         for axis, box in zip("XYZ", self.size):
-            grid.addRow(translate("Chopper", "Build volume {0}").format(axis), box)
+            grid.addRow(translate("Chopper", "Size {0}").format(axis), box)
         names = [n for n, _ in self.presets]
         name = defaults.get("printer_name")
         self.preset.setCurrentIndex(names.index(name) if name in names else len(names))
@@ -90,10 +162,8 @@ class ChopTaskPanel:
         self._preset_chosen(self.preset.currentIndex())
         for box in self.size:
             box.valueChanged.connect(self._size_edited)
-        layout.addWidget(printer)
 
-        search = QtGui.QGroupBox(translate("Chopper", "Search"))
-        grid = QtGui.QFormLayout(search)
+        search, grid = _group(translate("Chopper", "Search"), layout)
         self.beam = QtGui.QSpinBox()
         self.beam.setRange(1, 64)
         self.beam.setValue(int(defaults["beam_width"]))
@@ -102,42 +172,62 @@ class ChopTaskPanel:
                                                   "may find better cuts"))
         self.spacing.setToolTip(translate("Chopper", "Distance between candidate cuts: smaller "
                                                      "is finer and slower"))
+        for box in (self.beam, self.spacing):
+            box.valueChanged.connect(self._printer_changed)
         grid.addRow(translate("Chopper", "Beam width"), self.beam)
         grid.addRow(translate("Chopper", "Plane spacing"), self.spacing)
-        layout.addWidget(search)
 
-        joints = QtGui.QGroupBox(translate("Chopper", "Connectors"))
-        grid = QtGui.QFormLayout(joints)
+        joints, grid = _group(translate("Chopper", "Connectors"), layout)
         self.kind = QtGui.QComboBox()
         for _, label in TYPES:
             self.kind.addItem(translate("Chopper", label))
         self.radius = _spin(defaults["connector_radius"], 0.5, 50.0, 0.5)
         self.min_radius = _spin(defaults["min_connector_radius"], 0.5, 50.0, 0.5)
+        self.length = _spin(defaults["connector_length"], 0.0, 200.0, 0.5)
+        self.length.setSpecialValueText(translate("Chopper", "2 × circumradius"))
         self.clearance = _spin(defaults["clearance"], 0.0, 2.0, 0.05)
-        self.depth_clearance = _spin(defaults.get("depth_clearance", 0.3), 0.0, 5.0, 0.05)
+        self.depth_clearance = _spin(defaults["depth_clearance"], 0.0, 5.0, 0.05)
+        self.min_wall = _spin(defaults["min_wall"], 0.1, 20.0, 0.1)
+        self.seed = QtGui.QSpinBox()
+        self.seed.setRange(0, 2 ** 31 - 1)
+        self.seed.setValue(int(defaults["seed"]))
+        self.seed.setToolTip(translate("Chopper", "The same seed places the same connectors"))
         kinds = [k for k, _ in TYPES]
         self.kind.setCurrentIndex(kinds.index(defaults.get("connector_type", "auto")))
-        grid.addRow(translate("Chopper", "Type"), self.kind)
-        grid.addRow(translate("Chopper", "Circumradius"), self.radius)
-        grid.addRow(translate("Chopper", "Smallest circumradius"), self.min_radius)
-        grid.addRow(translate("Chopper", "Clearance"), self.clearance)
-        grid.addRow(translate("Chopper", "Depth clearance"), self.depth_clearance)
-        layout.addWidget(joints)
+        self.kind.setSizeAdjustPolicy(QtGui.QComboBox.AdjustToMinimumContentsLengthWithIcon)
+        self.kind.setMinimumContentsLength(12)
+        for label, box in (("Type", self.kind), ("Circumradius", self.radius),
+                           ("Smallest circumradius", self.min_radius),
+                           ("Length", self.length), ("Clearance", self.clearance),
+                           ("Depth clearance", self.depth_clearance),
+                           ("Wall around sockets", self.min_wall), ("Seed", self.seed)):
+            grid.addRow(translate("Chopper", label), box)
 
-        more = QtGui.QGroupBox(translate("Chopper", "Structure and seams"))
-        grid = QtGui.QFormLayout(more)
-        self.upright = QtGui.QCheckBox(translate("Chopper", "Avoid stressed sections, with up ="))
-        self.up = [_spin(v, -1.0, 1.0, 0.1, 3, "") for v in (0.0, 0.0, 1.0)]
+        more, grid = _group(translate("Chopper", "Structure and seams"), layout)
+        self.upright = QtGui.QCheckBox(translate("Chopper", "Avoid stressed sections"))
+        self.upright.setToolTip(translate("Chopper", "Cuts avoid the sections most stressed by "
+                                                     "the model's own weight, standing on 'up'"))
+        up = defaults["upright"]
+        self.upright.setChecked(up is not None)
+        self.up = [_spin(v, -1.0, 1.0, 0.1, 3, "") for v in (up or (0.0, 0.0, 1.0))]
         row = QtGui.QHBoxLayout()
         for box in self.up:
             row.addWidget(box)
-        grid.addRow(self.upright, row)
+        self.structure = _spin(defaults["structure"], 0.0, 100.0, 0.1, 2, "")
+        grid.addRow(self.upright)
+        grid.addRow(translate("Chopper", "Up"), row)
+        grid.addRow(translate("Chopper", "Weight"), self.structure)
+        self.upright.toggled.connect(self._upright_toggled)
+        self._upright_toggled(self.upright.isChecked())
         self.avoid_button = QtGui.QPushButton(translate("Chopper", "Avoid seams here"))
         self.prefer_button = QtGui.QPushButton(translate("Chopper", "Prefer seams here"))
-        self.avoid_label, self.prefer_label = QtGui.QLabel("–"), QtGui.QLabel("–")
+        self.avoid_label = QtGui.QLabel(", ".join(self.avoid) or "–")
+        self.prefer_label = QtGui.QLabel(", ".join(self.prefer) or "–")
         for button in (self.avoid_button, self.prefer_button):
             button.setToolTip(translate("Chopper", "Takes the faces of the model selected in "
                                                    "the 3D view"))
+        for label in (self.avoid_label, self.prefer_label):
+            label.setWordWrap(True)
         self.avoid_button.clicked.connect(lambda: self._take_faces(self.avoid, self.avoid_label))
         self.prefer_button.clicked.connect(lambda: self._take_faces(self.prefer,
                                                                     self.prefer_label))
@@ -146,17 +236,28 @@ class ChopTaskPanel:
         if document.is_mesh_object(self.source):   # a mesh has no faces to mark
             for widget in (self.avoid_button, self.prefer_button):
                 widget.setEnabled(False)
-        layout.addWidget(more)
 
-        self.bar = QtGui.QProgressBar()
-        self.bar.setRange(0, 0)
-        self.bar.hide()
-        self.status = QtGui.QLabel(translate("Chopper", "Chop '{0}': press OK to search.")
-                                   .format(self.source.Label))
-        self.status.setWordWrap(True)
-        layout.addWidget(self.bar)
-        layout.addWidget(self.status)
+        weights, grid = _group(translate("Chopper", "Objective weights"), layout)
+        self.weights = {}
+        for name, label in WEIGHTS:
+            box = self.weights[name] = _spin(defaults["weights"][name], 0.0, 100.0, 0.05, 2, "")
+            grid.addRow(translate("Chopper", label), box)
+        weights.setToolTip(translate("Chopper", "α of each objective of the search (0 switches "
+                                                "it off); the defaults are the paper's"))
+
+        labels, grid = _group(translate("Chopper", "Labels"), layout)
+        self.labels = QtGui.QCheckBox(translate("Chopper", "Number the pieces"))
+        self.labels.setToolTip(translate("Chopper", "Deboss each piece's number, and the number "
+                                                    "of the piece it joins, into its cut faces"))
+        self.labels.setChecked(bool(defaults["labels"]))
+        grid.addRow(self.labels)
+        layout.addStretch(1)
+        self.built = True
         return form
+
+    def _upright_toggled(self, on):
+        for box in self.up + [self.structure]:
+            box.setEnabled(on)
 
     def _preset_chosen(self, index):
         if index < len(self.presets):
@@ -164,11 +265,51 @@ class ChopTaskPanel:
                 box.blockSignals(True)
                 box.setValue(value)
                 box.blockSignals(False)
+        if getattr(self, "built", False):
+            self._printer_changed()
 
     def _size_edited(self, _):
         self.preset.blockSignals(True)
         self.preset.setCurrentIndex(len(self.presets))      # Custom
         self.preset.blockSignals(False)
+        self._printer_changed()
+
+    def _printer_changed(self, *_):
+        """Say, as the sizes are typed, what the printer means for the model, or why it is
+        refused."""
+        problem = self._printer_problem()
+        if problem:
+            self.estimate.setText(problem)
+            self.estimate.setStyleSheet("color: #c00000")
+            return
+        self.estimate.setStyleSheet("")
+        g = self.geometry
+        if g is None:
+            self.estimate.setText("")
+            return
+        printer = self.printer()
+        least, theta0 = g.least(printer), g.theta0(printer)
+        self.estimate.setText(translate(
+            "Chopper", "At least {0} pieces (by volume); its box takes {1} printer volumes "
+                       "(Θ0). Search: roughly {2}.")
+            .format(least, theta0, _duration(g.seconds(printer, self.beam.value(),
+                                                       self.spacing.value()))))
+
+    def printer(self):
+        return tuple(box.value() for box in self.size)
+
+    def _printer_problem(self):
+        """Why the printer size is refused (one line), or ""."""
+        printer = self.printer()
+        if min(printer) <= 0:
+            return translate("Chopper", "Every printer side must be more than 0 mm.")
+        if self.geometry is not None and self.geometry.least(printer) > MAX_PIECES:
+            return translate(
+                "Chopper", "On a {0} mm printer '{1}' needs at least {2} pieces by its volume "
+                           "alone, more than {3}: check the printer size and the model's units.")\
+                .format(" x ".join(f"{v:g}" for v in printer), self.source.Label,
+                        self.geometry.least(printer), MAX_PIECES)
+        return ""
 
     def _take_faces(self, names, label):
         names[:] = [name for sel in FreeCADGui.Selection.getSelectionEx()
@@ -178,25 +319,26 @@ class ChopTaskPanel:
 
     # ------------------------------------------------------------- the settings
 
-    def settings(self):
-        """(SearchSettings, ConnectorSettings, avoid, prefer) from the form."""
-        joints = ConnectorSettings(TYPES[self.kind.currentIndex()][0], self.radius.value(),
-                                   min(self.min_radius.value(), self.radius.value()), None,
-                                   self.clearance.value(), self.depth_clearance.value())
-        joints.validate()
-        settings = document.default_settings(joints, [box.value() for box in self.size])
-        settings.beam_width = self.beam.value()
-        # One process: forking worker processes from this thread, beside Qt's, can deadlock
-        # the children on locks other threads held at the fork (seen: the search never ended).
-        settings.workers = 1
-        settings.plane_spacing = self.spacing.value()
+    def options(self):
+        """The chop's settings from the form, as document.chop_job takes them."""
+        kind = TYPES[self.kind.currentIndex()][0]
+        weights = {name: box.value() for name, box in self.weights.items()}
+        upright = None
         if self.upright.isChecked():
-            up = tuple(box.value() for box in self.up)
-            if not any(up):
-                raise ValueError(translate("Chopper", "the up direction cannot be zero"))
-            settings.upright = up
-            settings.weights["structure"] = 1.0
-        return settings, joints, list(self.avoid), list(self.prefer)
+            upright = tuple(box.value() for box in self.up)
+            weights["structure"] = self.structure.value()
+        if kind == "none":
+            weights["connector"] = 0.0
+        return dict(printer=self.printer(), beam_width=self.beam.value(),
+                    plane_spacing=self.spacing.value(), weights=weights, upright=upright,
+                    avoid=list(self.avoid), prefer=list(self.prefer), connector=kind,
+                    connector_radius=self.radius.value(),
+                    min_connector_radius=self.min_radius.value(),
+                    connector_length=self.length.value() or None,
+                    clearance=self.clearance.value(),
+                    depth_clearance=self.depth_clearance.value(),
+                    min_wall=self.min_wall.value(), seed=self.seed.value(),
+                    labels=self.labels.isChecked())
 
     # ---------------------------------------------------------------- the work
 
@@ -208,30 +350,44 @@ class ChopTaskPanel:
         """OK: start the search; the panel closes when the result is in the document."""
         if self.running:
             return False
+        problem = self._printer_problem()
+        if problem:
+            self._show_error(problem)
+            return False
         try:
-            settings, joints, avoid, prefer = self.settings()
-            self.job = document.ChopJob(self.source, settings, joints, avoid, prefer)
+            self.chosen = self.options()
+            self.job = document.chop_job(self.source, **self.chosen)
         except Exception as error:
             self._show_error(error)
             return False
         self.cancel.clear()
-        self.error = self.progress = None
+        self.error = self.progress = self._shown = None
         self.worker = threading.Thread(target=self._work, name="Chopper search", daemon=True)
+        self.fields.setEnabled(False)
+        self.bar.setRange(0, 1)
+        self.bar.setValue(0)
         self.bar.show()
         self.status.setText(translate("Chopper", "Searching…"))
+        self.started = time.perf_counter()
         self.worker.start()
         self.timer.start(POLL_MS)
         return False            # stay open until the worker is done
 
     def reject(self):
-        """Cancel: stop a running search (nothing is added), then close."""
+        """Cancel: end a running search at once (its worker processes are killed; nothing is
+        added), then close."""
         if self.running:
             self.cancel.set()
+            self.job.stop()
             self.status.setText(translate("Chopper", "Cancelling…"))
-            while self.worker.is_alive():
+            # The thread ends as soon as it sees the worker gone; one still reading the source
+            # works on copies, and is left to finish unheard.
+            end = time.perf_counter() + CANCEL_WAIT_S
+            while self.worker.is_alive() and time.perf_counter() < end:
                 QtGui.QApplication.processEvents()
-                self.worker.join(0.05)
+                self.worker.join(0.02)
         self.timer.stop()
+        self._remove_preview()
         self._close()
         return True
 
@@ -241,7 +397,7 @@ class ChopTaskPanel:
 
     def _work(self):
         try:
-            self.job.run(self._progress, self.cancel.is_set)
+            self.job.search(self._progress, self.cancel.is_set)
         except BaseException as error:       # shown by _poll, in the GUI thread
             self.error = error
             self.error_text = traceback.format_exc()
@@ -250,36 +406,98 @@ class ChopTaskPanel:
         self.progress = progress
 
     def _poll(self):
-        """GUI thread: show the worker's progress; build the result when it is done."""
+        """GUI thread: show the worker's progress and the best tree's cuts; build the result
+        when it is done."""
         p = self.progress
-        if p is not None:
+        if p is not None and p is not self._shown:
+            self._shown = p
             best = min(p.beam)
             self.status.setText(translate(
-                "Chopper", "Step {0}: {1} cuts evaluated, best {2} parts ({3} fit), {4:.0f} s")
-                .format(p.step, p.candidates, best[1], best[2], p.elapsed_s))
+                "Chopper", "Step {0}: the best tree has {1} parts, {2} of them fit; {3} cuts "
+                           "evaluated, {4:.0f} s")
+                .format(p.step, best[1], best[2], p.candidates, p.elapsed_s))
+            self.bar.setRange(0, best[1])
+            self.bar.setValue(best[2])
+            self._show_preview(p.cuts)
         if self.running:
             return
         self.timer.stop()
         self.bar.hide()
         if self.cancel.is_set():
+            self._remove_preview()
             self.status.setText(translate("Chopper", "Cancelled: nothing was changed."))
+            self.fields.setEnabled(True)
             return
         if self.error is not None:
+            self._remove_preview()
+            self.fields.setEnabled(True)
             FreeCAD.Console.PrintError(self.error_text)
             self._show_error(self.error)
             return
+        self.status.setText(translate("Chopper", "Found {0} pieces ({1}); placing connectors "
+                                                 "and cutting the pieces…")
+                            .format(len(self.job.plan.leaves), _terms(self.job.plan.objective)))
+        QtGui.QApplication.processEvents()
+        self._remove_preview()
+        self._build()
+
+    def _build(self):
+        """Add the result as one undo step, through Gui.doCommand: a macro records it as a
+        call of document.chop with these settings and the plan found (which it builds without
+        searching again; without the plan it searches, to the same result)."""
+        doc = f"App.getDocument({self.doc.Name!r})"
+        # (the new Chop may take the name of the one it replaces)
+        before = {o.Name for o in self.doc.Objects} - {getattr(self.previous, "Name", None)}
         self.doc.openTransaction("Chop")
         try:
+            FreeCADGui.addModule("ChopperWorkbench.cad.document")
             if self.previous is not None:       # editing a chop: the new one replaces it
-                document.remove_chop(self.previous)
-            self.chop = self.job.build(self.doc)
+                FreeCADGui.doCommand("ChopperWorkbench.cad.document.remove_chop("
+                                     f"{doc}.getObject({self.previous.Name!r}))")
+            FreeCADGui.doCommand(
+                f"ChopperWorkbench.cad.document.chop({doc}.getObject({self.source.Name!r}), "
+                f"plan={self.job.plan.to_dict()!r}, **{self.chosen!r})")
+            made = [o for o in self.doc.Objects if o.Name not in before
+                    and isinstance(getattr(o, "Proxy", None), features.Chop)]
+            if not made:
+                raise document.ChopError("the chop added no Chop object")
+            self.chop = made[0]
         except Exception as error:
             self.doc.abortTransaction()
             FreeCAD.Console.PrintError(traceback.format_exc())
+            self.fields.setEnabled(True)
             self._show_error(error)
             return
         self.doc.commitTransaction()
+        FreeCAD.Console.PrintMessage(
+            "Chopper: search {0:.1f} s; objective {1}\n".format(
+                self.job_seconds(), _terms(self.job.plan.objective)))
         self._close()
+
+    def job_seconds(self):
+        return time.perf_counter() - self.started if self.started else 0.0
+
+    # ------------------------------------------------------------ the preview
+
+    def _show_preview(self, cuts):
+        """The cut planes of the search's best tree, drawn in the 3D view only: never in the
+        document, so never in the undo stack."""
+        if not cuts or self.geometry is None:
+            return
+        key = [tuple(c) for c in cuts]
+        if self.preview is not None and self.preview.cuts == key:
+            return
+        self._remove_preview()
+        try:
+            self.preview = _Preview(self.doc, self.geometry, key)
+        except Exception as error:       # a view without a scene graph: no preview, no harm
+            FreeCAD.Console.PrintWarning(f"Chopper: no preview of the cuts: {error}\n")
+            self.preview = None
+
+    def _remove_preview(self):
+        if self.preview is not None:
+            self.preview.remove()
+            self.preview = None
 
     def _show_error(self, error):
         lines = str(error).strip().splitlines()
@@ -289,3 +507,119 @@ class ChopTaskPanel:
 
     def getStandardButtons(self):
         return int(QtGui.QDialogButtonBox.Ok | QtGui.QDialogButtonBox.Cancel)
+
+
+def _group(title, layout):
+    """A titled group in ``layout`` and its form layout, whose long rows wrap (label above
+    field) before they widen the panel."""
+    box = QtGui.QGroupBox(title)
+    grid = QtGui.QFormLayout(box)
+    grid.setRowWrapPolicy(QtGui.QFormLayout.WrapLongRows)
+    grid.setFieldGrowthPolicy(QtGui.QFormLayout.AllNonFixedFieldsGrow)
+    layout.addWidget(box)
+    return box, grid
+
+
+def _faces(links, source):
+    """The face names of a Chop's AvoidSeams/PreferSeams on ``source``."""
+    return [name for obj, names in links if obj == source for name in names]
+
+
+def _terms(objective):
+    """'f = 1.23: part 1.00, util 0.02, …' of a plan's objective."""
+    total = objective.get("total")
+    terms = ", ".join(f"{k} {v:.3g}" for k, v in objective.items() if k != "total")
+    return (f"f = {total:.3g}" if total is not None else "") + (f": {terms}" if terms else "")
+
+
+def _duration(seconds):
+    if seconds < 60:
+        return translate("Chopper", "{0:.0f} s").format(max(seconds, 1))
+    if seconds < 3600:
+        return translate("Chopper", "{0:.0f} min").format(seconds / 60)
+    return translate("Chopper", "{0:.1f} h").format(seconds / 3600)
+
+
+class _Geometry:
+    """What the estimate needs of the source, measured once: its volume, and its box (about
+    the minimum one, as the search's Θ0 uses) from a coarse tessellation."""
+
+    def __init__(self, points, volume):
+        frame = obb.minimum_obb_frame(points)
+        self.extents, _ = obb.extents_in_frame(points, frame)
+        self.volume = abs(float(volume))
+        low, high = points.min(axis=0), points.max(axis=0)
+        self.centre, self.diagonal = (low + high) / 2, float(math.dist(low, high))
+
+    @classmethod
+    def of(cls, source):
+        try:
+            if document.is_mesh_object(source):
+                mesh = source.Mesh
+                points = np.array([(p.x, p.y, p.z) for p in mesh.Points], float)
+                return cls(points, mesh.Volume)
+            shape = source.Shape
+            points, _ = shape.tessellate(max(shape.BoundBox.DiagonalLength / 200, 1e-3))
+            points = np.array([(p.x, p.y, p.z) for p in points], float)
+            return cls(points, shape.Volume)
+        except Exception as error:       # no estimate; OK still says what is wrong
+            FreeCAD.Console.PrintLog(f"Chopper: no estimate for '{source.Label}': {error}\n")
+            return None
+
+    def least(self, printer):
+        """The fewest pieces any chop can give: the volume over the printer's."""
+        return max(1, math.ceil(self.volume / math.prod(printer) - 1e-9))
+
+    def theta0(self, printer):
+        return int(obb.theta(self.extents, printer)[0])
+
+    def seconds(self, printer, beam_width, spacing):
+        """A rough search time: one step per cut, each scoring the beam's trees over ~130
+        normals × the offsets across the part; on every core."""
+        import os
+        cuts = max(self.least(printer), min(self.theta0(printer), 4 * self.least(printer))) - 1
+        offsets = float(np.linalg.norm(self.extents)) / max(spacing, 1e-3) if cuts else 0.0
+        return (SECONDS_PER_CANDIDATE_ROW * beam_width * offsets * max(cuts, 0)
+                / max(1, os.cpu_count() or 1) + 1.0)
+
+
+class _Preview:
+    """Cut planes drawn in the 3D view of ``doc`` (a Coin node of the view's scene graph, not
+    a document object): squares across the model, transparent red, as the CutPlanes look."""
+
+    def __init__(self, doc, geometry, cuts):
+        from pivy import coin
+        from ..core.candidates import plane_axes
+        self.cuts = cuts
+        self.view = FreeCADGui.getDocument(doc.Name).ActiveView
+        self.node = coin.SoSeparator()
+        self.node.setName("ChopperPreview")
+        material = coin.SoMaterial()
+        material.diffuseColor.setValue(0.9, 0.2, 0.2)
+        material.transparency.setValue(0.6)
+        hints = coin.SoShapeHints()
+        hints.vertexOrdering = coin.SoShapeHints.UNKNOWN_ORDERING    # both sides lit
+        corners = []
+        half = 0.6 * geometry.diagonal
+        for normal, offset in cuts:
+            n = np.asarray(normal, float)
+            centre = geometry.centre - (geometry.centre @ n - offset) * n
+            u, v = plane_axes(n)
+            corners += [centre + half * (a * u + b * v) for a, b in
+                        ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+        coords = coin.SoCoordinate3()
+        coords.point.setValues(0, len(corners), [list(map(float, c)) for c in corners])
+        faces = coin.SoFaceSet()
+        faces.numVertices.setValues(0, len(cuts), [4] * len(cuts))
+        for child in (hints, material, coords, faces):
+            self.node.addChild(child)
+        self.graph = self.view.getSceneGraph()
+        self.graph.addChild(self.node)
+
+    @property
+    def planes(self):
+        return len(self.cuts)
+
+    def remove(self):
+        if self.graph.findChild(self.node) >= 0:
+            self.graph.removeChild(self.node)
