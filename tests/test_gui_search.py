@@ -209,6 +209,7 @@ try:
     panel.accept()
     res["preview_seen"] = wait_for(lambda: panel.preview is not None, 120)
     res["worker_pid"] = panel.job.worker.pid if panel.job.worker else None
+    res["worker_folder"] = panel.job.worker.folder if panel.job.worker else None
     res["group_during_search"] = alive(res["worker_pid"]) if res["worker_pid"] else []
     if panel.preview is not None:
         node = panel.preview.node
@@ -227,6 +228,9 @@ try:
         wait_for(lambda: not alive(res["worker_pid"]), 1.0)
         res["group_gone_s"] = time.perf_counter() - started
         res["worker_alive_after_cancel"] = alive(res["worker_pid"]) if res["worker_pid"] else None
+        # its folder, with the temporary files of its own workers, is removed with it
+        res["worker_folder_left"] = not wait_for(
+            lambda: not os.path.exists(res["worker_folder"]), 5.0)
         res["panel_closed"] = not task_panel.ACTIVE
     res["objects_after_cancel"] = [o.Name for o in doc.Objects]
     res["objects_before_cancel"] = objects
@@ -380,6 +384,7 @@ def test_preview_during_the_search_and_cancel_within_a_second(gui):
     # the worker and its pool (2 cores here) were running, and are gone
     assert gui["worker_pid"] and gui["group_during_search"] >= 2
     assert gui["worker_alive_after_cancel"] == []
+    assert gui["worker_folder"] and not gui["worker_folder_left"]
     print("the worker's process group was gone %.3f s after Cancel" % gui["group_gone_s"])
     assert gui["preview_after_cancel"] is False and gui["panel_closed"] is True
     assert gui["objects_after_cancel"] == gui["objects_before_cancel"]

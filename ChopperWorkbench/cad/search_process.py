@@ -107,10 +107,15 @@ class Worker:
         else:
             kwargs["start_new_session"] = True     # its own group: stop() ends its workers too
         self.errors = open(os.path.join(self.folder, ERRORS), "wb")
+        # Its temporary files (the search's step files for spawned workers) go in its folder,
+        # which close() removes: a worker ended by stop() cannot remove them itself.
+        scratch = os.path.join(self.folder, "tmp")
+        os.mkdir(scratch)
+        env = {**_environment(), "TMPDIR": scratch, "TEMP": scratch, "TMP": scratch}
         self.process = subprocess.Popen(
             [self.python, "-m", "ChopperWorkbench.cad.search_process", self.folder],
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=self.errors,
-            env=_environment(), cwd=self.folder, **kwargs)
+            env=env, cwd=self.folder, **kwargs)
         return self
 
     @property
