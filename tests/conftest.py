@@ -63,3 +63,43 @@ def flat_sheet(path):
     with open(path, "w") as f:
         f.write("\n".join(lines) + "\n")
     return str(path)
+
+
+def gui_packages():
+    """(path in the user data folder, venv site-packages) where the install hint tells users to
+    put the dependencies: AdditionalPythonPackages, in a pyXY subfolder from 0.21 on."""
+    from ChopperWorkbench.cad.freecad import ensure_freecad
+    major, minor = (int(v) for v in ensure_freecad().Version()[:2])
+    site = dependency_site_packages()
+    if not site.is_dir():
+        pytest.fail("no site-packages with the dependencies at %s (make the venv, or set "
+                    "CHOPPER_GUI_SITE_PACKAGES)" % site)
+    rel = "AdditionalPythonPackages"
+    if (major, minor) >= (0, 21):
+        rel += "/py%d%d" % sys.version_info[:2]
+    return rel, site
+
+
+def run_gui_script(script, tmp, timeout, env=None):
+    """Run ``script`` in the real FreeCAD GUI under Xvfb with the addon (-M) and the
+    dependencies where users put them; the script writes its result dict to $CHOPPER_GUI_OUT.
+    Returns (result, FreeCAD's output); fails the test when FreeCAD or the result is missing or
+    the script recorded errors."""
+    from tools import freecad_gui
+    xvfb, freecad = freecad_gui.find_binaries()
+    if not (xvfb and freecad):
+        pytest.fail("the GUI tests need xvfb-run and the FreeCAD GUI binary (found: xvfb-run=%s, "
+                    "freecad=%s); install them (make test does: apt-get install xvfb "
+                    "freecad-python3)" % (xvfb, freecad))
+    out = tmp / "result.json"
+    try:
+        returncode, output, elapsed = freecad_gui.run(
+            script, tmp, args=["-M", ROOT], packages=gui_packages(), timeout=timeout,
+            env={"CHOPPER_GUI_OUT": str(out), **(env or {})})
+    except TimeoutError as error:
+        pytest.fail(str(error))
+    print("FreeCAD GUI run: %.1f s, exit %s" % (elapsed, returncode))
+    assert out.exists(), "no result from the GUI script; FreeCAD said:\n" + output[-3000:]
+    result = json.loads(out.read_text())
+    assert not result["errors"], "\n".join(result["errors"])
+    return result, output

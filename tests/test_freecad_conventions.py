@@ -14,7 +14,7 @@ import textwrap
 
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, run_gui_script
 from test_joints import bar_plan, chop_bar
 from tools import freecad_gui
 
@@ -376,23 +376,9 @@ finally:
 
 @pytest.fixture(scope="module")
 def gui(tmp_path_factory):
-    from test_gui_tools import _packages
-    xvfb, freecad = freecad_gui.find_binaries()
-    if not (xvfb and freecad):
-        pytest.fail("the GUI tests need xvfb-run and the FreeCAD GUI binary (found: xvfb-run=%s, "
-                    "freecad=%s)" % (xvfb, freecad))
     tmp = tmp_path_factory.mktemp("gui_conventions")
-    out = tmp / "result.json"
-    try:
-        returncode, output, elapsed = freecad_gui.run(
-            GUI_SCRIPT, tmp, args=["-M", ROOT], packages=_packages(), timeout=240,
-            env={"CHOPPER_GUI_OUT": str(out), "CHOPPER_TESTS_DIR": os.path.join(ROOT, "tests")})
-    except TimeoutError as error:
-        pytest.fail(str(error))
-    print("FreeCAD GUI run: %.1f s, exit %s" % (elapsed, returncode))
-    assert out.exists(), "no result from the GUI script; FreeCAD said:\n" + output[-3000:]
-    result = json.loads(out.read_text())
-    assert result["errors"] == [], result["errors"]
+    result, output = run_gui_script(GUI_SCRIPT, tmp, 240,
+                                    {"CHOPPER_TESTS_DIR": os.path.join(ROOT, "tests")})
     log = tmp / freecad_gui.LOG_NAME
     return result, (log.read_text(errors="replace") if log.exists() else "") + output
 

@@ -15,8 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from tools import freecad_gui
-from test_gui_tools import _packages
+from conftest import run_gui_script
 
 REPO = Path(__file__).resolve().parents[1]
 TIMEOUT_S = 600
@@ -296,23 +295,8 @@ finally:
 @pytest.fixture(scope="module")
 def gui(tmp_path_factory):
     """One FreeCAD GUI run of GUI_SCRIPT: its result dict."""
-    xvfb, freecad = freecad_gui.find_binaries()
-    if not (xvfb and freecad):
-        pytest.fail("the GUI tests need xvfb-run and the FreeCAD GUI binary (found: xvfb-run=%s, "
-                    "freecad=%s)" % (xvfb, freecad))
-    tmp = tmp_path_factory.mktemp("gui_search")
-    out = tmp / "result.json"
-    try:
-        returncode, output, elapsed = freecad_gui.run(
-            GUI_SCRIPT, tmp, args=["-M", str(REPO)], packages=_packages(), timeout=TIMEOUT_S,
-            env={"CHOPPER_GUI_OUT": str(out), "CHOPPER_BRACKET": str(BRACKET),
-                 "CHOPPER_BRACKET_PRINTER": json.dumps(BRACKET_PRINTER)})
-    except TimeoutError as error:
-        pytest.fail(str(error))
-    print("FreeCAD GUI run: %.1f s, exit %s" % (elapsed, returncode))
-    assert out.exists(), "no result from the GUI script; FreeCAD said:\n" + output[-3000:]
-    result = json.loads(out.read_text())
-    assert not result["errors"], "\n".join(result["errors"])
+    result, _ = run_gui_script(GUI_SCRIPT, tmp_path_factory.mktemp("gui_search"), TIMEOUT_S, {
+        "CHOPPER_BRACKET": str(BRACKET), "CHOPPER_BRACKET_PRINTER": json.dumps(BRACKET_PRINTER)})
     assert result["boxes"] == [], result["boxes"]
     return result
 

@@ -9,13 +9,11 @@ two x-cuts, as tests/test_joints.py does), so the run takes seconds, not minutes
 import json
 import math
 import os
-import sys
 from pathlib import Path
 
 import pytest
 
-from conftest import dependency_site_packages
-from tools import freecad_gui
+from conftest import run_gui_script
 
 REPO = Path(__file__).resolve().parents[1]
 TIMEOUT_S = 240
@@ -191,45 +189,15 @@ finally:
 '''
 
 
-def _packages():
-    """(path in the user data folder, venv site-packages) where the install hint tells users to
-    put the dependencies: AdditionalPythonPackages, in a pyXY subfolder from 0.21 on."""
-    from ChopperWorkbench.cad.freecad import ensure_freecad
-    major, minor = (int(v) for v in ensure_freecad().Version()[:2])
-    site = dependency_site_packages()
-    if not site.is_dir():
-        pytest.fail("no site-packages with the dependencies at %s (make the venv, or set "
-                    "CHOPPER_GUI_SITE_PACKAGES)" % site)
-    rel = "AdditionalPythonPackages"
-    if (major, minor) >= (0, 21):
-        rel += "/py%d%d" % sys.version_info[:2]
-    return rel, site
-
-
 @pytest.fixture(scope="module")
 def gui(tmp_path_factory):
     """One FreeCAD GUI run of GUI_SCRIPT: (result dict, folder of its files)."""
-    xvfb, freecad = freecad_gui.find_binaries()
-    if not (xvfb and freecad):
-        pytest.fail("the GUI tests need xvfb-run and the FreeCAD GUI binary (found: xvfb-run=%s, "
-                    "freecad=%s); install them (make test does: apt-get install xvfb "
-                    "freecad-python3)" % (xvfb, freecad))
     tmp = tmp_path_factory.mktemp("gui_tools")
     files = tmp / "files"
     files.mkdir()
-    out = tmp / "result.json"
-    try:
-        returncode, output, elapsed = freecad_gui.run(
-            GUI_SCRIPT, tmp, args=["-M", str(REPO)], packages=_packages(), timeout=TIMEOUT_S,
-            env={"CHOPPER_GUI_OUT": str(out), "CHOPPER_GUI_TMP": str(files),
-                 "CHOPPER_TESTS_DIR": str(REPO / "tests"),
-                 "CHOPPER_GUI_PNG": str(files / "exploded.png")})
-    except TimeoutError as error:
-        pytest.fail(str(error))
-    print("FreeCAD GUI run: %.1f s, exit %s" % (elapsed, returncode))
-    assert out.exists(), "no result from the GUI script; FreeCAD said:\n" + output[-3000:]
-    result = json.loads(out.read_text())
-    assert result["errors"] == [], result["errors"]
+    result, _ = run_gui_script(GUI_SCRIPT, tmp, TIMEOUT_S, {
+        "CHOPPER_GUI_TMP": str(files), "CHOPPER_TESTS_DIR": str(REPO / "tests"),
+        "CHOPPER_GUI_PNG": str(files / "exploded.png")})
     assert result["boxes"] == [], result["boxes"]
     return result, files
 
