@@ -381,6 +381,7 @@ def _chop_model(App, model, args, settings, joints, folder, say, started, load_s
                 "upright": args.upright, "workers": args.workers},
             "freecad": export.freecad_version(), "warnings": model.warnings, **print_ready},
             kind=model.kind, scad=model.scad, poses=poses)
+        data["input"].update(scale=model.scale, solid=model.solid, object=model.object)
         with open(os.path.join(folder, "report.json"), "w") as out:
             json.dump(data, out, indent=1)
         return data

@@ -3,6 +3,7 @@
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from conftest import ROOT, model_case
@@ -16,12 +17,17 @@ def chopper(*args, cwd=None):
     return run.returncode, run.stdout, run.stderr
 
 
-def read_back(out, App, printer):
+def read_back(out, App, printer, reread=True):
     """Check the output folder independently of the run (tools/verify.py: every piece reads back
-    valid and closed, fits the printer in its reported rotation, none overlap, the volumes add
-    up); returns the report."""
-    report, problems = verify.check_folder(out)
+    valid and closed, fits the printer in its reported rotation, none overlap, the input read
+    again less the pieces is only joints' gaps and labels, the volumes add up); ``reread``: the
+    input is one verify reads again itself (False: one it cannot, None: either). Returns the
+    report."""
+    notes = []
+    report, problems = verify.check_folder(out, notes)
     assert not problems, problems
+    if reread is not None:
+        assert not notes if reread else notes, notes
     assert report["printer_mm"] == list(printer)
     assert set(report["timings_s"]) >= {"search", "cad", "export", "total"}
     return report
@@ -97,6 +103,54 @@ def test_a_wall_too_thin_for_a_peg_is_keyed(tmp_path, App):
     (problem,) = problems
     assert problem.startswith("Connector 1: ") and "0.200 mm from" in problem
     assert "0.300 mm" in problem
+
+
+@pytest.mark.parametrize("suffix", [".step", ".stl"])
+def test_verify_finds_material_the_pieces_lost_or_gained(suffix, tmp_path, App):
+    """tools/verify.py reads the input again and takes the pieces from it: a 6 mm cube cut out
+    of a piece at the bar's end (far from every cut), or stuck on there, is found, with its
+    volume and thickness."""
+    import Part
+    import trimesh
+    path = tmp_path / f"bar{suffix}"
+    if suffix == ".step":
+        Part.makeBox(380, 60, 60).exportStep(str(path))
+    else:
+        trimesh.creation.box((380, 60, 60)).apply_translation((190, 30, 30)).export(str(path))
+    out = tmp_path / "out"
+    code, _, stderr = chopper(path, "--printer", "200x200x200", "--out", out, "--beam-width",
+                              "1", "--plane-spacing", "20", "--quiet")
+    assert code == 0, stderr
+    report = read_back(out, App, (200.0, 200.0, 200.0))
+    assert report["connectors"]
+    (end,) = [p for p in report["pieces"]          # the piece at x = 0
+              if p["name"] == min(report["pieces"], key=lambda p: _x_min(out, p))["name"]]
+    name = end["step"] if suffix == ".step" else end["stl"]
+    files = [f for f in (end["step"], end["stl"], end.get("3mf")) if f]
+    original = {f: (out / f).read_bytes() for f in files}
+    for change, words in (("cut", "taken from the input"), ("fuse", "added to the input")):
+        at = (0.0, 20.0, 20.0) if change == "cut" else (-6.0, 20.0, 20.0)
+        if suffix == ".step":
+            shape = Part.Shape()
+            shape.read(str(out / name))
+            lump = Part.makeBox(6, 6, 6, App.Vector(*at))
+            getattr(shape, change)(lump).exportStep(str(out / name))
+        else:
+            mesh = trimesh.load(str(out / name), force="mesh")
+            lump = trimesh.creation.box((6, 6, 6)).apply_translation(np.add(at, 3.0))
+            edited = mesh.difference(lump) if change == "cut" else mesh.union(lump)
+            for file in filter(None, (end["stl"], end.get("3mf"))):
+                edited.export(str(out / file))
+        _, problems = verify.check_folder(out)
+        assert any(words in p and p.startswith("216 mm³") and "2.00 mm thick" in p
+                   for p in problems), problems
+        for f in files:
+            (out / f).write_bytes(original[f])
+
+
+def _x_min(out, entry):
+    import trimesh
+    return trimesh.load(str(out / entry["stl"]), force="mesh").bounds[0][0]
 
 
 @pytest.mark.parametrize("suffix", [".step", ".stl"])
@@ -198,7 +252,7 @@ def test_open_mesh_is_repaired_with_a_warning(tmp_path, App):
                               "--quiet")
     assert code == 0, stderr
     assert "repaired" in stderr and "filled 1 hole" in stderr
-    report = read_back(tmp_path / "o", App, (200.0, 200.0, 200.0))
+    report = read_back(tmp_path / "o", App, (200.0, 200.0, 200.0), reread=False)
     assert report["input"]["volume_mm3"] == pytest.approx(300 * 50 * 50, rel=1e-9)
     assert report["input"]["volume_method"] == "mesh"
     assert path.read_bytes() == before                       # the input file is untouched

@@ -24,7 +24,8 @@ def test_model_case_chops_with_default_settings(name, tmp_path, App):
     assert "Traceback" not in stderr
     report = read_back(out, App, printer)       # valid, fitting, no overlap, volumes add up
     folders = [out / s["folder"] for s in report["solids"]] if "solids" in report else [out]
-    reports = [read_back(folder, App, printer) for folder in folders]
+    # a solid's own folder: verify reads a CAD input's solid again, not a mesh's body
+    reports = [read_back(folder, App, printer, reread=None) for folder in folders]
     glued = [s for r in reports for s in r["sections_without_connector"]]
     # exit 0; or 2 with the pieces written, when some section is too thin for any connector
     assert code == (2 if glued else 0), stderr

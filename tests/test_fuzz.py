@@ -477,7 +477,7 @@ def _check_solid(App, case, shape):
         for pin in pins:
             if not (pin.Shape.isValid() and pin.Shape.Solids):
                 problems.append(f"{pin.Label} (dowel pin) is not a valid solid")
-        source_volume = shapes.precise_volume(shape)
+        source_volume = shape.Volume
         solids = [(p.Label, p.Shape) for p in pieces + pins if p.Shape.Solids]
         for name, solid in solids:           # pegs and pins sit in the mating piece's material
             outside = solid.cut(shape).Volume
@@ -490,18 +490,15 @@ def _check_solid(App, case, shape):
             common = a.common(b).Volume
             if common >= OVERLAP * source_volume:
                 problems.append(f"{name_a} and {name_b} overlap by {common:.4g} mm³")
-        # by OCC's Shape.Volume or by a fine tessellation: each is off on some shapes, real
-        # material loss shows in both (shapes.precise_volume)
-        pieces_volumes = [shapes.volumes(p.Shape) for p in pieces if p.Shape.Solids]
-        wanted = shapes.volumes(shape)
-        change = export.expected_volume(chop) - source_volume      # connectors and labels
-        ok, error = shapes.volumes_add_up(pieces_volumes, wanted, VOLUME_RTOL, change)
-        if not ok:
-            total = np.sum(pieces_volumes, axis=0)
-            problems.append(f"the pieces hold {total[1]:.7g} mm³ ({total[0]:.7g} by OCC), "
-                            f"they should hold {wanted[1] + change:.7g} mm³ "
-                            f"({wanted[0] + change:.7g}): relative "
-                            f"error {error:.2g} by either measurement")
+        # by OCC's Shape.Volume or, where those do not add up, by a fine tessellation: each is
+        # off on some shapes, real material loss shows in both (shapes.precise_volume)
+        change = export.volume_change(chop)          # what the connectors and labels change
+        balance = shapes.shapes_add_up([p.Shape for p in pieces if p.Shape.Solids], shape,
+                                       VOLUME_RTOL, change)
+        if not balance.ok:
+            problems.append(f"the pieces hold {sum(balance.parts):.7g} mm³, they should hold "
+                            f"{balance.whole + change:.7g} mm³: relative error "
+                            f"{balance.error:.2g} by either measurement")
         if problems:
             raise InvariantError(f"{len(pieces)} pieces, {len(joined)} connectors: "
                                  + "; ".join(problems))

@@ -62,14 +62,15 @@ def assert_refused(result, out, *words):
     return line
 
 
-def assert_chopped(result, out, App, pieces=None):
+def assert_chopped(result, out, App, pieces=None, reread=True):
     """Exit 0, no staging folder left, and the pieces read back valid, fitting and holding the
-    input's volume (test_cli.read_back); returns (report, stderr)."""
+    input's material (test_cli.read_back; ``reread`` False: an input verify cannot read again,
+    e.g. a mesh the chop repaired); returns (report, stderr)."""
     code, _, stderr = result
     assert code == 0, stderr
     assert "Traceback" not in stderr
     assert not left_behind(out)[1:], "a staging folder was left beside the output"
-    report = read_back(out, App, (200.0, 200.0, 200.0))
+    report = read_back(out, App, (200.0, 200.0, 200.0), reread)
     if pieces is not None:
         assert len(report["pieces"]) == pieces
     return report, stderr
@@ -257,8 +258,9 @@ def test_mesh_bodies_are_chopped_one_by_one_and_a_void_stays_with_its_body(tmp_p
     assert code == 0, stderr
     with open(out / "report.json") as f:
         index = json.load(f)
-    volumes = [read_back(out / s["folder"], App, (200.0, 200.0, 200.0))["input"]["volume_mm3"]
-               for s in index["solids"]]
+    read_back(out, App, (200.0, 200.0, 200.0))     # the material of both, against the input
+    volumes = [read_back(out / s["folder"], App, (200.0, 200.0, 200.0), reread=None)[
+        "input"]["volume_mm3"] for s in index["solids"]]
     assert volumes == pytest.approx([300 * 60 * 60 - 100 * 20 * 20, 50 ** 3], rel=1e-9)
 
 
@@ -310,7 +312,8 @@ def test_degenerate_triangles_are_accepted(tmp_path, App):
     triangles = list(mesh.triangles) + [np.array([vertices[a], vertices[a], vertices[c]])]
     path = ascii_stl(tmp_path / "slivers.stl", triangles)
     out = tmp_path / "out"
-    report, stderr = assert_chopped(run(path, out, *PRINTER, *FAST, "--quiet"), out, App)
+    report, stderr = assert_chopped(run(path, out, *PRINTER, *FAST, "--quiet"), out, App,
+                                    reread=False)
     assert any("degenerate face" in w for w in warnings_of(stderr)), stderr
     assert report["input"]["volume_mm3"] == pytest.approx(300 * 40 * 40, rel=1e-9)
     assert len(report["pieces"]) == 2

@@ -468,10 +468,10 @@ def piece_volume(piece):
 def expected_volume(chop):
     """Volume (mm³) the pieces together must hold: the input's, plus what the pegs add, minus
     what their (slightly larger) sockets, any dowel holes and the labels take away."""
-    return source_volume(chop)[0] + _volume_change(chop)
+    return source_volume(chop)[0] + volume_change(chop)
 
 
-def _volume_change(chop):
+def volume_change(chop):
     """What the connectors add (pegs less sockets and holes) less what the labels take."""
     return (sum(features.Connector.volume_change(c) for c in connectors_of(chop))
             - sum(p.LabelVolume for p in pieces_of(chop)))
@@ -488,11 +488,11 @@ def volume_check(chop, rtol=VOLUME_RTOL):
     if source.isDerivedFrom("Mesh::Feature"):
         parts = [piece_volume(p) for p in pieces_of(chop)]
         whole = source_volume(chop)[0]
-        expected = whole + _volume_change(chop)
+        expected = whole + volume_change(chop)
         error = abs(sum(parts) - expected) / expected
         return shapes.Balance(error <= rtol, error, "mesh", whole, parts)
     return shapes.shapes_add_up([p.Shape for p in pieces_of(chop)],
-                                features.source_shape(source), rtol, _volume_change(chop))
+                                features.source_shape(source), rtol, volume_change(chop))
 
 
 def source_volume(chop):
@@ -527,7 +527,9 @@ def report(chop, input_path, files, timings, extra=None, kind="document", scad=N
                        "print_extents_mm": [extents.x, extents.y, extents.z],
                        "fits": bool(piece.FitsPrinter),
                        "valid": piece_valid(piece), "labels": list(piece.LabelNotes),
-                       "label_volume_mm3": piece.LabelVolume, **pose_of.get(piece.Name, {})})
+                       "label_volume_mm3": piece.LabelVolume,
+                       "label_outlines": json.loads(piece.LabelOutlines or "[]"),
+                       **pose_of.get(piece.Name, {})})
     for pin in (c for c in connectors_of(chop) if c.Type == "Dowel"):
         pieces.append({**by_name.get(pin.Label, {"name": pin.Label}), "pin": True,
                        "volume_mm3": shapes.precise_volume(pin.Shape), "valid": pin.Shape.isValid(),
@@ -564,13 +566,15 @@ def report(chop, input_path, files, timings, extra=None, kind="document", scad=N
                          {"volume_occ_mm3": float(chop.Source.Shape.Volume)}),
                       **({} if balance.whole_error is None else
                          {"volume_error_mm3": balance.whole_error}),
-                      "bbox_mm": [box.XLength, box.YLength, box.ZLength]},
+                      "bbox_mm": [box.XLength, box.YLength, box.ZLength],
+                      "scale": 1.0, "boolean_fuzz_mm": chop.BooleanFuzz.Value},
             "printer_mm": features.Chop.printer(chop).tolist(),
             "pieces": pieces,
             "cuts": cuts,
             "connectors": joined,
             "sections": sections,
             "sections_without_connector": [s for s in sections if s.get("reason")],
+            "labels": {"depth_mm": chop.LabelDepth.Value if chop.Labels else 0.0},
             "objective": {k: (None if v != v else v) for k, v in plan.objective.items()},
             **({"print": printing.support_summary(poses)} if poses else {}),
             "timings_s": timings,
@@ -584,7 +588,8 @@ def solids_report(model, input_path, printer, reports, seconds):
     return {"schema": REPORT_SCHEMA,
             "input": {"path": os.path.abspath(input_path), "kind": model.kind,
                       **({"scad": model.scad.to_dict()} if model.scad else {}),
-                      "volume_mm3": volume, "bbox_mm": [sx, sy, sz], "solids": len(reports)},
+                      "volume_mm3": volume, "bbox_mm": [sx, sy, sz], "solids": len(reports),
+                      "scale": model.scale, "object": model.object},
             "printer_mm": [float(v) for v in printer],
             "solids": [{"solid": number, "folder": folder,
                         "report": f"{folder}/report.json",

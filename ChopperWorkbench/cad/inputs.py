@@ -34,6 +34,8 @@ class Model:
     kind: str = "cad"             # "cad", "document", "mesh", "scad-csg" or "scad-mesh"
     scad: object = None           # openscad.Source of a .scad input
     scale: float = 1.0            # the --scale it was read with
+    solid: int = None             # its number among the file's separate solids, if it is one
+    object: str = None            # the label of the document's object it is
 
     def size(self):
         """(x, y, z) extents and volume, mm and mm³."""
@@ -57,7 +59,7 @@ class Model:
         # a solid of a .scad keeps no scad source: chop.scad's cells would hold bits of the
         # others from the whole model, so it rebuilds from that solid's own STL instead
         return [Model(f"{self.label}-solid{n}", list(self.warnings), kind=self.kind,
-                      scale=self.scale, **part)
+                      scale=self.scale, solid=n, object=self.object, **part)
                 for n, part in enumerate(parts, 1)]
 
 
@@ -120,7 +122,7 @@ def _load(path, scale, object_label, openscad_options):
     elif suffix in MESH_SUFFIXES:
         mesh = _read_mesh(path, scale, warnings)
     elif suffix in DOCUMENT_SUFFIXES:
-        shape = _read_document(path, object_label, warnings)
+        shape, object_label = _read_document(path, object_label, warnings)
     else:
         shape = _read_cad(path)
     kind = scad.kind if scad else "mesh" if mesh is not None else \
@@ -128,6 +130,7 @@ def _load(path, scale, object_label, openscad_options):
     if mesh is not None:
         _check_size(path, mesh.bounds, scale, warnings)
         return Model(label, warnings, mesh=mesh, kind=kind, scad=scad, scale=scale)
+    object_label = object_label if kind == "document" else None
     shape = _pick_solid(shape, path, warnings)
     if scale != 1.0:
         shape = shape.copy()
@@ -136,7 +139,8 @@ def _load(path, scale, object_label, openscad_options):
     box = shape.BoundBox
     _check_size(path, np.array([[box.XMin, box.YMin, box.ZMin], [box.XMax, box.YMax, box.ZMax]]),
                 scale, warnings)
-    return Model(label, warnings, shape=shape, kind=kind, scad=scad, scale=scale)
+    return Model(label, warnings, shape=shape, kind=kind, scad=scad, scale=scale,
+                 object=object_label)
 
 
 def _check_size(path, bounds, scale, warnings):
@@ -229,7 +233,7 @@ def _read_document(path, object_label, warnings):
                 names = ", ".join(sorted(o.Label for o in candidates)) or "none"
                 raise shapes.ShapeError(f"no solid labelled '{object_label}' in {path} "
                                         f"(solids: {names})")
-            return features.source_shape(chosen[0])    # where FreeCAD shows it
+            return features.source_shape(chosen[0]), chosen[0].Label   # where FreeCAD shows it
         if not candidates:
             raise shapes.ShapeError(f"{path} holds no solid object (only sketches, faces or "
                                     "shells); make the model a closed solid in FreeCAD (e.g. "
@@ -238,7 +242,7 @@ def _read_document(path, object_label, warnings):
         if len(candidates) > 1:
             warnings.append(f"{len(candidates)} solid objects in {path}; chopping the largest, "
                             f"'{largest.Label}' (choose another with --object LABEL)")
-        return features.source_shape(largest)
+        return features.source_shape(largest), largest.Label
     finally:
         App.closeDocument(doc.Name)
 
