@@ -657,9 +657,14 @@ def _thin_planes(part, normal, offsets, segments, settings, needed):
     # A part of the wall a key cannot reach yet wide enough to stand alone (the strip a plane
     # slanting across a wall meets, beside the floor it crosses squarely) is glued once any
     # later cut parts it from the rest: count it glued now, as the search cannot see that.
-    loose = ~narrower_than(shapely.difference(mine, shapely.buffer(core, 1.01 * half,
-                                                                   quad_segs=4)),
-                           settings.sliver_width)
+    # (Only where a fair part of a disc of sliver_width is missing from the keyable part: on
+    # a wall crossed squarely that is nowhere.)
+    loose = np.zeros(len(mine), bool)
+    doubt = np.flatnonzero(shapely.area(mine) - shapely.area(keyable) >= 0.5 * np.pi * half ** 2)
+    if len(doubt):
+        opened = shapely.buffer(core[doubt], 1.01 * half, quad_segs=4)
+        loose[doubt] = ~narrower_than(shapely.difference(np.take(mine, doubt), opened),
+                                      settings.sliver_width)
     ends = np.cumsum([sizes[k] for k in rows_free])[:-1]
     for k, room, apart in zip(rows_free, np.split(core, ends), np.split(loose, ends)):
         thin = shapely.is_empty(room)
