@@ -189,6 +189,81 @@ def test_step_open_shell(tmp_path, App):
     assert_refused(run(path, out, *PRINTER), out, "no solid", "closed solid")
 
 
+@pytest.mark.parametrize("top, words", [
+    (100, ("encloses no volume", "2 self-intersecting faces")),     # the halves cancel
+    (30, ("cannot be closed", "2 self-intersecting faces")),
+])
+def test_step_with_a_face_crossing_itself(top, words, tmp_path, App):
+    """A prism on a bow tie: OCC's validity check passes it once read from STEP, its
+    argument check finds the faces crossing themselves, and its tessellation is not closed."""
+    import Part
+    corners = [(0, 0), (100, 0), (0, 50), (top, 50), (0, 0)]
+    bow_tie = Part.Face(Part.makePolygon([App.Vector(x, y, 0) for x, y in corners]))
+    path = tmp_path / "bow_tie.step"
+    bow_tie.extrude(App.Vector(0, 0, 20)).exportStep(str(path))
+    out = tmp_path / "out"
+    assert_refused(run(path, out, *PRINTER, *FAST), out, *words, "Part > Check geometry")
+
+
+def test_step_assembly_is_chopped_where_its_nested_placements_put_it(tmp_path, App):
+    """A bar in a placed App::Part in another, in a third: STEP keeps each placement as a
+    transform of the assembly; the pieces are where FreeCAD shows the bar."""
+    import Import
+    import Part
+    doc = App.newDocument("Nested")
+    try:
+        root, outer, inner = (doc.addObject("App::Part", n) for n in ("Root", "Outer", "Inner"))
+        outer.Placement = App.Placement(App.Vector(100, 0, 0), App.Rotation(App.Vector(0, 0, 1),
+                                                                           90))
+        inner.Placement = App.Placement(App.Vector(0, 50, 10), App.Rotation())
+        bar = doc.addObject("Part::Box", "Bar")
+        bar.Length, bar.Width, bar.Height = 300, 40, 30
+        root.addObject(outer)
+        outer.addObject(inner)
+        inner.addObject(bar)
+        doc.recompute()
+        shown = Part.getShape(bar).copy()
+        shown.Placement = bar.getGlobalPlacement()
+        path = tmp_path / "assembly.step"
+        Import.export([root], str(path))
+    finally:
+        App.closeDocument(doc.Name)
+    out = tmp_path / "out"
+    report, _ = assert_chopped(run(path, out, *PRINTER, *FAST, "--quiet"), out, App)
+    assert len(report["pieces"]) == 2
+    box = App.BoundBox()
+    for piece in report["pieces"]:
+        shape = Part.Shape()
+        shape.read(str(out / piece["step"]))
+        box.add(shape.BoundBox)
+    wanted = shown.BoundBox           # x 10…50, y 0…300: turned and moved twice
+    assert (wanted.XMin, wanted.YLength) == pytest.approx((10, 300), abs=1e-6)
+    assert [box.XMin, box.YMin, box.ZMin, box.XMax, box.YMax, box.ZMax] == pytest.approx(
+        [wanted.XMin, wanted.YMin, wanted.ZMin, wanted.XMax, wanted.YMax, wanted.ZMax],
+        abs=1e-6)
+
+
+def test_step_in_inches_is_read_in_millimetres(tmp_path, App):
+    """A STEP file whose length unit is the inch: OCC's reader gives millimetres, and the
+    chop is made at that size (10 x 2 x 2 in: 254 mm long, two pieces)."""
+    import Part
+    path = tmp_path / "inches.step"
+    Part.makeBox(10, 2, 2).exportStep(str(path))
+    text = path.read_text()
+    millimetre = "( LENGTH_UNIT() NAMED_UNIT(*) SI_UNIT(.MILLI.,.METRE.) )"
+    assert millimetre in text
+    text = text.replace(millimetre, "( CONVERSION_BASED_UNIT('INCH',#9000) LENGTH_UNIT() "
+                                    "NAMED_UNIT(#9001) )", 1)
+    end = text.rindex("ENDSEC;")
+    path.write_text(text[:end] + "#9000 = LENGTH_MEASURE_WITH_UNIT(LENGTH_MEASURE(25.4),#9002);\n"
+                    "#9001 = DIMENSIONAL_EXPONENTS(1.,0.,0.,0.,0.,0.,0.);\n"
+                    f"#9002 = {millimetre};\n" + text[end:])
+    out = tmp_path / "out"
+    report, _ = assert_chopped(run(path, out, *PRINTER, *FAST, "--quiet"), out, App, pieces=2)
+    assert report["input"]["bbox_mm"] == pytest.approx([254, 50.8, 50.8], rel=1e-9)
+    assert report["input"]["volume_mm3"] == pytest.approx(10 * 2 * 2 * 25.4 ** 3, rel=1e-9)
+
+
 def test_fcstd_with_no_solid(tmp_path, App):
     import Part
     doc = App.newDocument("NoSolid")
@@ -349,10 +424,10 @@ def test_nan_in_binary_stl(tmp_path):
 def test_model_far_from_the_origin_is_refused(kind, tmp_path, App):
     path = tmp_path / f"far.{kind}"
     if kind == "stl":
-        box_stl(path, offset=(1e9, 0, 0))
+        box_stl(path, offset=(1e7, 0, 0))            # 10 km
     else:
         import Part
-        Part.makeBox(300, 40, 40, App.Vector(1e9, 0, 0)).exportStep(str(path))
+        Part.makeBox(300, 40, 40, App.Vector(1e7, 0, 0)).exportStep(str(path))
     out = tmp_path / "out"
     assert_refused(run(path, out, *PRINTER, *FAST, "--connector", "none"), out,
                    "from the origin", "move it")

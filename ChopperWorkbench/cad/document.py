@@ -88,7 +88,13 @@ def search_mesh(shape):
         allowed = max(deflection, max((e.Tolerance for e in shape.Edges), default=0.0))
         vertices, faces, cracks = close_cracks(merged, face_of, allowed)
         face_of = np.concatenate([face_of, np.full(len(faces) - len(face_of), -1, np.int64)])
-    mesh = prepare_mesh(vertices, faces)
+    try:
+        mesh = prepare_mesh(vertices, faces)
+    except ValueError:      # its message speaks of a mesh to repair; this is the solid's
+        raise shapes.ShapeError(
+            "the search's tessellation of the solid has holes or non-manifold edges that "
+            f"cannot be closed{shapes.check_summary(shape)}; check the solid with Part > Check "
+            "geometry and fix the faces it names") from None
     assert len(mesh.faces) == len(faces), "merging vertices must keep the triangles in order"
     return mesh, deflection if shapes.has_curves(shape) else 0.0, face_of, cracks
 

@@ -23,9 +23,36 @@ def validated_solid(shape, what):
     if not shape.isValid():
         raise ShapeError(f"{what} is not a valid solid; try Part > Check geometry and "
                                 "Refine/Fix it first")
-    if shape.Volume <= 0:
-        raise ShapeError(f"{what} encloses no volume")
+    box = shape.BoundBox
+    if shape.Volume <= 1e-9 * max(box.XLength * box.YLength * box.ZLength, 1e-300):
+        # a face crossing itself (a bow tie) passes OCC's validity check, but the halves of
+        # the solid it bounds cancel: 2e-12 mm³ of a 100 x 50 x 20 mm slab
+        raise ShapeError(f"{what} encloses no volume ({shape.Volume:.3g} mm³ in a "
+                         f"{box.XLength:.4g} x {box.YLength:.4g} x {box.ZLength:.4g} mm box)"
+                         f"{check_summary(shape)}; fix its faces, e.g. with Part > Check "
+                         "geometry")
     return shape
+
+
+def check_summary(shape):
+    """What OCC's argument check (Part's check(True)) finds on a shape, as '' or
+    "; OCC's check finds 2 self-intersecting faces, …" for a message."""
+    try:
+        shape.check(True)
+        return ""
+    except Exception as error:      # Part raises a plain ValueError listing what it found
+        found = {}
+        for line in str(error).splitlines():
+            kind, _, problem = line.strip().partition(": BOPAlgo")
+            if problem and kind.startswith("Error in "):
+                what = (problem.strip(" _").replace("SelfIntersect", "self-intersecting")
+                        .replace("InvalidCurveOnSurface", "with a curve off its surface"))
+                key = (kind[len("Error in "):].lower(), what)
+                found[key] = found.get(key, 0) + 1
+        if not found:
+            return ""
+        return "; OCC's check finds " + ", ".join(
+            f"{n} {what} {kind}{'s' if n > 1 else ''}" for (kind, what), n in found.items())
 
 
 def search_deflection(shape):
