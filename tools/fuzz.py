@@ -7,9 +7,11 @@ saying no connector fits), or a failure with its recipe and error. At the end th
 failure are printed and written to a Markdown report (--out, default fuzz-report.md in the folder
 it is run from).
 
-    .venv/bin/python tools/fuzz.py [--examples 300] [--seed 0] [--out fuzz-report.md]
+    .venv/bin/python tools/fuzz.py [--examples 300] [--seed 0] [--minutes M] [--out fuzz-report.md]
     .venv/bin/python tools/fuzz.py --replay RECIPE --printer 120x200x90 --connector pentagon
 
+Ctrl-C or SIGTERM (a background job started by a script ignores SIGINT) ends the run at once,
+--minutes after the example in progress; either way with the report of the examples finished.
 Exit status: 0 when nothing failed, 1 otherwise."""
 
 import argparse
@@ -54,14 +56,19 @@ def run_one(App, case, shape, timeout):
             signal.alarm(0)
 
 
-def fuzz(App, examples, seed, timeout, log=print):
+def fuzz(App, examples, seed, timeout, log=print, minutes=None):
     """Run ``examples`` cases that are input for the chop (test_fuzz.prepared: others are drawn
-    again); case k of a seed is always the same. Returns [(case, status, outcome, traceback)]."""
+    again), for at most ``minutes``; case k of a seed is always the same. Returns [(case, status,
+    outcome, traceback)]."""
     import test_fuzz
     results = []
     number = 0
+    end = time.monotonic() + 60 * minutes if minutes else float("inf")
     try:
         while len(results) < examples and number < 50 * examples:
+            if time.monotonic() > end:
+                log(f"--minutes {minutes:g} is up: reporting the examples run so far")
+                break
             case = test_fuzz.random_case(seed, number)
             number += 1
             shape = test_fuzz.prepared(case)
@@ -140,6 +147,8 @@ def main(argv=None):
     parser.add_argument("--out", default="fuzz-report.md")
     parser.add_argument("--timeout", type=float, default=600,
                         help="seconds one example may take before it counts as a failure (0: none)")
+    parser.add_argument("--minutes", type=float,
+                        help="start no example after this long; report what was run")
     parser.add_argument("--max-theta", type=int, default=12,
                         help="skip solids whose box needs more printer volumes (the test: 8)")
     parser.add_argument("--replay", metavar="RECIPE", help="run one recipe (from a report)")
@@ -147,6 +156,7 @@ def main(argv=None):
     parser.add_argument("--connector", default="pentagon", choices=("none", "pentagon"))
     args = parser.parse_args(argv)
 
+    signal.signal(signal.SIGTERM, signal.default_int_handler)   # ends the run as Ctrl-C does
     from ChopperWorkbench.cad.freecad import ensure_freecad
     App = ensure_freecad()
     import test_fuzz
@@ -167,7 +177,7 @@ def main(argv=None):
         return 1 if status == "failed" else 0
 
     started = time.perf_counter()
-    results = fuzz(App, args.examples, args.seed, args.timeout)
+    results = fuzz(App, args.examples, args.seed, args.timeout, minutes=args.minutes)
     text, counts = report(results, args.seed, time.perf_counter() - started, args.examples,
                           args.max_theta)
     with open(args.out, "w") as out:
