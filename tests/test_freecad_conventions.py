@@ -186,6 +186,9 @@ def test_a_second_chop_counts_its_pieces_from_one(doc, App, tmp_path):
     assert [p.Label for p in document.pieces_of(second)] == [
         prefix + f"Piece {k}" for k in (1, 2, 3)]
     assert [p.Label for p in document.planes_of(second)] == [prefix + "Cut 1", prefix + "Cut 2"]
+    for chop, start in ((first, "Connector "), (second, prefix + "Connector ")):
+        labels = [c.Label for c in document.connectors_of(chop)]
+        assert labels == [f"{start}{k}" for k in range(1, len(labels) + 1)] and labels
     assert list(printing.piece_numbers(second).values()) == [1, 2, 3]
     for pose in ("assembly", "print"):
         folder = tmp_path / pose

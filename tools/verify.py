@@ -204,19 +204,26 @@ def check_material(source, checked):
               for data in reports for cut in data["cuts"]]
     from scipy.spatial import cKDTree
     corners = cKDTree(_corners(source))
+    thickest = 2 * max([c[k] for c in connectors for k in ("clearance_mm", "depth_clearance_mm")]
+                       + [label["depth"] for label in labels] + [0.0])
     problems = []
     for what, lumps in (("taken from", taken), ("added to", added)):
         for lump in lumps:
             if lump.volume < LUMP_MM3 or lump.thickness < NOISE_MM:
                 continue
             # a mesh boolean leaves zero-thickness sheets where two pieces' cut faces meet, and
-            # where a triangle a cut split lies a rounding off the input's: a point on a cut
-            # plane or at a corner of the input says nothing of where a lump's material is
+            # where a triangle a cut split lies a rounding off the input's (the STL's floats):
+            # a point on a cut plane or at a corner of the input says nothing of where a lump's
+            # material is; nor, on a mesh, one on the input's surface, if the lump is thin
             told = np.zeros(len(lump.points), bool)
             for n, d in planes:
                 told |= np.abs(lump.points @ n - d) <= 1e-4
             told |= corners.query(lump.points, distance_upper_bound=1e-6)[0] <= 1e-6
-            if what == "taken from" and _explained(lump.points[~told], connectors, labels):
+            rest = lump.points[~told]
+            rest = rest[_unexplained(rest, connectors, labels)]
+            if what == "taken from" and (not len(rest) or (
+                    volume is not None and lump.thickness <= thickest
+                    and _on_surface(source, rest))):
                 continue
             centre = lump.points.mean(axis=0)
             distance = min((abs(n @ centre - d) for n, d in planes), default=np.inf)
@@ -252,17 +259,26 @@ class Lump:
         self.points = np.asarray(points, float).reshape(-1, 3)
 
 
-def _explained(points, connectors, labels):
-    """Whether every one of ``points`` lies where the chop may take material, as report.json
-    states it: in a connector's space or a label's pocket (the gaps of joints side by side, and
-    a label beside them, can touch: one lump)."""
+def _unexplained(points, connectors, labels):
+    """Which of ``points`` lie where report.json says nothing may be taken: in no connector's
+    space and no label's pocket (the gaps of joints side by side, and a label beside them, can
+    touch: one lump)."""
     unexplained = np.ones(len(points), bool)
     for inside, spaces in ((_in_joint_space, connectors), (_in_label, labels)):
         for space in spaces:
             if not unexplained.any():
-                return True
+                return unexplained
             unexplained[unexplained] = ~inside(points[unexplained], space)
-    return not unexplained.any()
+    return unexplained
+
+
+def _on_surface(source, points):
+    """Whether every one of ``points`` lies on the surface of the input mesh (a manifold)."""
+    import trimesh
+    mesh = source.to_mesh64() if hasattr(source, "to_mesh64") else source.to_mesh()
+    surface = trimesh.Trimesh(np.asarray(mesh.vert_properties, float)[:, :3],
+                              np.asarray(mesh.tri_verts, np.int64), process=False)
+    return bool(np.all(trimesh.proximity.closest_point(surface, points)[1] <= 1e-6))
 
 
 def _in_label(points, label):

@@ -222,9 +222,16 @@ def _label_prefix(doc, chop, cuts, pieces):
     """"" when the chop's planes and pieces can be labelled Cut 1…, Piece 1…, else the Chop's
     label and a space. Labels are unique in a document: a second chop's "Piece 1" would become
     "Piece 004", and its export files and assembly sheet would count on from the first chop."""
-    wanted = {f"Cut {k}" for k in range(1, cuts + 1)} | {f"Piece {k}" for k in range(1, pieces + 1)}
+    wanted = ({f"Cut {k}" for k in range(1, cuts + 1)} | {f"Piece {k}" for k in range(1, pieces + 1)}
+              | {"Connector 1"})
     taken = {o.Label for o in doc.Objects if o != chop}
     return f"{chop.Label} " if wanted & taken else ""
+
+
+def _prefix_of(chop):
+    """The label prefix _label_prefix gave the chop's objects (its connectors take it too)."""
+    planes = planes_of(chop)
+    return f"{chop.Label} " if planes and planes[0].Label.startswith(f"{chop.Label} ") else ""
 
 
 def _recompute(doc, added):
@@ -266,9 +273,10 @@ def _scale(joint, prop):
 def _add_connectors(doc, added, chop, joints, planes, pieces, first=1):
     """A Connector object for each core Connector of ``joints``, numbered from ``first``."""
     made = []
+    prefix = _prefix_of(chop)
     for number, joint in enumerate(joints, first):
         obj = _add(doc, added, "Part::FeaturePython", "Connector", features.Connector)
-        obj.Label = f"Connector {number}"
+        obj.Label = f"{prefix}Connector {number}"
         obj.Chop, obj.Cut, obj.Section = chop, planes[joint.cut], joint.component
         obj.Male, obj.Female = pieces[joint.male], pieces[joint.female]
         obj.Type = joint.kind.capitalize()       # the component's: pentagon, key or dowel
