@@ -356,18 +356,41 @@ def test_self_intersecting_mesh_is_united_with_a_warning(tmp_path, App):
     assert report["input"]["volume_mm3"] == pytest.approx(union, rel=1e-9)
 
 
-@pytest.mark.parametrize("shape", ["three triangles", "box with a fin"])
-def test_non_manifold_edge_is_refused(shape, tmp_path):
+def test_triangles_meeting_at_one_edge_are_refused(tmp_path):
+    """Three triangles sharing an edge: split there, they are three flat sheets, no solid."""
     a, b = (0, 0, 0), (0, 0, 50)
-    fins = [(a, b, (30, 0, 0)), (a, b, (0, 30, 0)), (a, b, (-20, -20, 0))]
-    if shape == "box with a fin":
-        import trimesh
-        box = trimesh.creation.box((40, 40, 50))
-        box.apply_translation((20, 20, 25))          # its edge x = y = 0 is a-b
-        fins = list(box.triangles) + [fins[2]]
-    path = ascii_stl(tmp_path / "fins.stl", fins)
+    path = ascii_stl(tmp_path / "fins.stl", [(a, b, (30, 0, 0)), (a, b, (0, 30, 0)),
+                                            (a, b, (-20, -20, 0))])
     out = tmp_path / "out"
-    assert_refused(run(path, out, *PRINTER), out, "non-manifold edge", "repair it")
+    assert_refused(run(path, out, *PRINTER), out, "1 non-manifold edge", "enclose no volume",
+                   "repair it")
+
+
+@pytest.mark.parametrize("shape", ["box with a fin", "two boxes sharing an edge"])
+def test_non_manifold_edge_is_split_as_slicers_do(shape, tmp_path, App):
+    """An edge shared by more than two triangles is split: a box keeps its own two faces there
+    and a loose fin on it is dropped; two boxes touching along it become two solids."""
+    import trimesh
+    box = trimesh.creation.box((300, 40, 50))
+    box.apply_translation((150, 20, 25))          # its edge x = y = 0 runs along z
+    if shape == "box with a fin":
+        triangles = list(box.triangles) + [((0, 0, 0), (0, 0, 50), (-20, -20, 0))]
+    else:
+        other = trimesh.creation.box((40, 300, 50))
+        other.apply_translation((-20, -150, 25))    # touches the first along that edge only
+        triangles = list(box.triangles) + list(other.triangles)
+    path = ascii_stl(tmp_path / "touching.stl", triangles)
+    out = tmp_path / "out"
+    report, stderr = assert_chopped(run(path, out, *PRINTER, *FAST, "--quiet"), out, App,
+                                    reread=False)
+    warning = " ".join(warnings_of(stderr))
+    assert "split 1 non-manifold edge" in warning, stderr
+    if shape == "box with a fin":
+        assert "removed 1 loose flat sheet" in warning
+        assert report["input"]["volume_mm3"] == pytest.approx(300 * 40 * 50, rel=1e-9)
+    else:
+        assert [s["volume_mm3"] for s in report["solids"]] == pytest.approx(
+            [300 * 40 * 50] * 2, rel=1e-9)
 
 
 def test_degenerate_triangles_are_accepted(tmp_path, App):

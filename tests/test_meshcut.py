@@ -134,11 +134,21 @@ def test_repair_unites_overlapping_bodies_and_keeps_voids():
     assert changes == []
 
 
-def test_repair_rejects_non_manifold_edges():
-    # Two boxes touching along one edge: that edge has four triangles.
+def test_repair_splits_a_non_manifold_edge():
+    # Two boxes touching along one edge: that edge has four triangles; each box keeps its two
+    # (they bound its wedge of material), and the boxes become two closed bodies.
     a, b = box((10, 10, 10), (5, 5, 0)), box((10, 10, 10), (-5, -5, 0))
-    with pytest.raises(ValueError, match="non-manifold edges"):
-        meshcut.repair(trimesh.util.concatenate([a, b]))
+    mesh, changes = meshcut.repair(trimesh.util.concatenate([a, b]))
+    assert_solid(mesh)
+    assert sorted(body.volume for body in mesh.split(only_watertight=True)) == pytest.approx(
+        [1000, 1000], rel=1e-12)
+    assert any("split 1 non-manifold edge" in c for c in changes), changes
+    # a fin on a box's edge bounds nothing: it goes
+    fin = trimesh.Trimesh([(0, 0, -5), (0, 0, 5), (-8, -3, 0)], [(0, 1, 2)], process=False)
+    mesh, changes = meshcut.repair(trimesh.util.concatenate([a, fin]))
+    assert_solid(mesh)
+    assert mesh.volume == pytest.approx(1000, rel=1e-12)
+    assert any("removed 1 loose flat sheet" in c for c in changes), changes
 
 
 def test_repair_rejects_an_open_surface_with_a_huge_hole():

@@ -56,7 +56,7 @@ def test_a_scad_of_primitives_is_chopped_as_an_exact_solid(enclosure, App):
     exact = (rounded_box_volume(300, 120, 60, 10) - rounded_box_volume(294, 114, 57, 7)
              - 2 * math.pi * hole ** 2 * wall - math.pi * port ** 2 * wall)
     assert report["input"]["volume_mm3"] == pytest.approx(exact, rel=1e-7)
-    read_back(out, App, (200.0, 200.0, 200.0))
+    read_back(out, App, (200.0, 200.0, 200.0), reread=False)   # not rendered again
     assert len(report["pieces"]) >= 2 and all(p["fits"] for p in report["pieces"])
     assert all((out / p["step"]).is_file() for p in report["pieces"])
     assert report["connectors"] and not report["sections_without_connector"]
@@ -118,7 +118,7 @@ def test_a_hull_goes_the_mesh_path_and_says_so(tmp_path, App):
     assert code == 0, stderr
     (line,) = [l for l in stderr.splitlines() if "OpenSCAD's mesh" in l]
     assert line.startswith("chopper: warning: ") and "hull()" in line
-    report = read_back(out, App, (200.0, 200.0, 200.0))
+    report = read_back(out, App, (200.0, 200.0, 200.0), reread=False)   # not rendered again
     assert report["input"]["kind"] == "scad-mesh"
     assert report["input"]["scad"]["mesh_because"] == "it uses hull()"
     assert len(report["pieces"]) >= 2 and all(p["3mf"] and not p["step"] for p in report["pieces"])
@@ -129,7 +129,7 @@ def test_a_define_chops_a_variant_and_chop_scad_keeps_it(tmp_path, App):
     code, _, stderr = chopper(ENCLOSURE, "-D", "length=180", "-D", "wall=4", "--printer", PRINTER,
                               "--out", out, "--quiet")
     assert code == 0, stderr
-    report = read_back(out, App, (200.0, 200.0, 200.0))
+    report = read_back(out, App, (200.0, 200.0, 200.0), reread=False)   # not rendered again
     assert report["input"]["bbox_mm"] == pytest.approx([180, 120, 60])
     assert report["input"]["scad"]["defines"] == {"length": "180", "wall": "4"}
     assert len(report["pieces"]) == 1          # 180 mm fits the printer: no cut
@@ -259,7 +259,7 @@ def test_a_scad_that_uses_a_library_is_rebuilt_from_openscads_mesh_of_it(tmp_pat
     code, _, stderr = chopper(model, "-D", "length=320", "--printer", PRINTER, "--out", out,
                               "--quiet")
     assert code == 0, stderr
-    report = read_back(out, App, (200.0, 200.0, 200.0))
+    report = read_back(out, App, (200.0, 200.0, 200.0), reread=False)   # not rendered again
     assert report["input"]["kind"] == "scad-csg" and report["input"]["bbox_mm"][0] == 320
     assert report["chop_scad"] == ["chop.scad", "chop-model.stl"]
     text = (out / "chop.scad").read_text()

@@ -293,8 +293,9 @@ def _read_mesh(path, scale, warnings, name=None):
         raw = np.asarray(loaded.vertices, float)
     vertices = raw * scale
     try:
-        repaired, changes = meshcut.repair(trimesh.Trimesh(vertices, loaded.faces, process=False))
-        mesh = prepare_mesh(repaired.vertices, repaired.faces)
+        # repaired: closed and outward already, its vertices merged except where a
+        # non-manifold edge was split (merging them again would join it up)
+        mesh, changes = meshcut.repair(trimesh.Trimesh(vertices, loaded.faces, process=False))
     except ValueError as error:
         raise shapes.ShapeError(f"{shown}: {error}") from None
     if changes:

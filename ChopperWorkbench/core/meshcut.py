@@ -48,8 +48,7 @@ def repair(mesh):
     if len(work.vertices) < count:
         changes.append(f"merged {_n(count - len(work.vertices), 'duplicate vertex')}")
     faces = _drop_bad_faces(work.faces, changes)
-    vertices = work.vertices
-    _check_manifold(vertices, faces)
+    vertices, faces = _split_non_manifold(np.asarray(work.vertices, float), faces, changes)
     _check_not_flat(vertices[np.unique(faces)])
 
     faces, flipped = _fix_winding(vertices, faces)
@@ -123,21 +122,93 @@ def _edge_uses(faces):
     return np.column_stack([key // span, key % span]), counts, inverse.ravel()
 
 
-def _check_manifold(vertices, faces):
-    unique, counts, _ = _edge_uses(faces)
-    bad = unique[counts > 2]
-    if len(bad):
-        where = ", ".join(f"{c:.4g}" for c in vertices[bad[0]].mean(axis=0))
-        raise ValueError(f"the mesh has {len(bad)} non-manifold edges (shared by more than two "
-                         f"triangles, e.g. at ({where})); separate the bodies that touch there "
-                         f"or remesh the model; {REPAIR_HINT}")
+def _split_non_manifold(vertices, faces, changes):
+    """(vertices, faces) with every edge shared by more than two triangles split, as slicers
+    do: round such an edge, the triangles that bound one wedge of material (the one before it
+    faces away from it, the one after it towards) keep the edge between them, each pair its own
+    copy; a triangle that bounds no wedge (a fin) is left loose, and loose flat sheets are
+    removed. Bodies that touched along the edge become separate bodies. Raises ValueError when
+    nothing that encloses a volume is left."""
+    unique, counts, row_edge = _edge_uses(faces)
+    bad = np.flatnonzero(counts > 2)
+    if not len(bad):
+        return vertices, faces
+    # corners (3 f + k: vertex k of face f) of one vertex are joined across the edges a pair of
+    # faces keeps; each joined class becomes one vertex
+    rows = np.argsort(row_edge, kind="stable")
+    starts = np.concatenate([[0], np.cumsum(counts)])
+    pairs = [rows[starts[e]:starts[e] + 2] for e in np.flatnonzero(counts == 2)]
+    for e in bad:
+        pairs += _wedge_pairs(vertices, faces, rows[starts[e]:starts[e + 1]])
+    pairs = np.array(pairs, np.int64).reshape(-1, 2)
+    links = []
+    for side in (0, 1):     # the edge's two ends: in face-edge row 3f + j, corners j and j + 1
+        here = pairs[:, 0] // 3 * 3 + (pairs[:, 0] % 3 + side) % 3
+        vertex = faces.ravel()[here]
+        other = pairs[:, 1] // 3 * 3
+        match = np.stack([faces.ravel()[other + k] == vertex for k in range(3)], axis=1)
+        links.append(np.column_stack([here, other + np.argmax(match, axis=1)]))
+    links = np.concatenate(links)
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    n = 3 * len(faces)
+    graph = coo_matrix((np.ones(len(links)), (links[:, 0], links[:, 1])), shape=(n, n))
+    count, label = connected_components(graph, directed=False)
+    new_vertices = np.zeros((count, 3))
+    new_vertices[label] = vertices[faces.ravel()]
+    faces = label.reshape(-1, 3)
+    changes.append(f"split {_n(len(bad), 'non-manifold edge')} (triangles of bodies touching "
+                   "there, or loose ones, shared it)")
+    # loose flat sheets (fins) enclose nothing: drop them
+    work = trimesh.Trimesh(new_vertices, faces, process=False, validate=False)
+    groups = trimesh.graph.connected_components(work.face_adjacency, nodes=np.arange(len(faces)))
+    flat = [g for g in groups if _is_flat(new_vertices[np.unique(faces[g])])]
+    if flat:
+        keep = np.ones(len(faces), bool)
+        keep[np.concatenate(flat)] = False
+        faces = faces[keep]
+        changes.append(f"removed {_n(len(flat), 'loose flat sheet')} ({_n(int((~keep).sum()), 'face')}"
+                       " on non-manifold edges, enclosing no volume)")
+    if not len(faces):
+        raise ValueError(f"the mesh's faces meet at {_n(len(bad), 'non-manifold edge')} and "
+                         f"enclose no volume; {REPAIR_HINT}")
+    return new_vertices, faces
+
+
+def _wedge_pairs(vertices, faces, edge_rows):
+    """The pairs of face-edge rows, among the rows of one edge, whose faces bound one wedge of
+    material round the edge (sorted by angle; the first faces away from it, the second
+    towards)."""
+    f = edge_rows // 3
+    a = faces[f, edge_rows % 3]
+    b = faces[f, (edge_rows % 3 + 1) % 3]
+    origin, axis = vertices[a[0]], vertices[b[0]] - vertices[a[0]]
+    axis = axis / np.linalg.norm(axis)
+    third = vertices[faces[f].sum(axis=1) - a - b] - origin
+    across = third - np.outer(third @ axis, axis)
+    across /= np.maximum(np.linalg.norm(across, axis=1), 1e-300)[:, None]
+    e1 = across[0]
+    angle = np.arctan2(across @ np.cross(axis, e1), across @ e1)
+    tri = vertices[faces[f]]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    opens = np.einsum("ij,ij->i", normal, np.cross(axis, across)) < 0   # material after it
+    order = np.argsort(angle, kind="stable")
+    found = []
+    for i, j in zip(order, np.roll(order, -1)):
+        if opens[i] and not opens[j]:
+            found.append([edge_rows[i], edge_rows[j]])
+    return found
+
+
+def _is_flat(points):
+    spread = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
+    return len(points) < 4 or spread[-1] <= 1e-9 * spread[0]
 
 
 def _check_not_flat(points):
     """Reject a mesh whose vertices all lie in one plane: capping it would give a zero-volume
     double-sided sheet."""
-    spread = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
-    if spread[-1] <= 1e-9 * spread[0]:
+    if _is_flat(points):
         raise ValueError("the model is a flat sheet with no thickness, so it encloses no volume; "
                          "give it thickness (e.g. Part > Extrude or Solidify) before chopping")
 
