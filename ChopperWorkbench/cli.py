@@ -372,7 +372,7 @@ def _chop_model(App, model, args, settings, joints, folder, say, started, load_s
                    "connector_annealing": layout.seconds["anneal"],
                    "cad": built - placed, "export": exported - built,
                    "total": load_s + exported - started}
-        data = export.report(chop, args.input, files, timings, {
+        data = export.report(chop, os.path.abspath(args.input), files, timings, {
             "document": doc_name, "chop_scad": scad_files, "search": {
                 **search_info, "beam_width": args.beam_width,
                 "plane_spacing_mm": args.plane_spacing, "normals": args.normals,

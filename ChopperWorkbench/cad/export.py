@@ -448,8 +448,7 @@ def export_chop(chop, folder, formats=("step", "stl"), pose="assembly", overwrit
             from . import scad_out
             extra["chop_scad"] = scad_out.write(chop, staging)
         source = chop.Document.FileName or chop.Source.Label
-        data = report(chop, source, files, {}, extra, poses=poses)
-        data["input"]["path"] = source       # a label, when the document is not saved
+        data = report(chop, source, files, {}, extra, poses=poses)   # a label when unsaved
         data["input"]["object"] = chop.Source.Label
         with open(os.path.join(staging, "report.json"), "w") as out:
             json.dump(data, out, indent=1)
@@ -510,7 +509,8 @@ def report(chop, input_path, files, timings, extra=None, kind="document", scad=N
     the measurement by which they add up (volume_check: OCC's, unless only the tessellated
     ones do; input.volume_method says which). ``kind``: how the input was read (inputs.Model's
     kind; the GUI's source is a "document" object); ``scad``: an openscad.Source; ``poses``:
-    printing.print_poses (each piece's and pin's print_pose, and the chop's support area)."""
+    printing.print_poses (each piece's and pin's print_pose, and the chop's support area).
+    ``input_path``: the input file's absolute path, or the source's label (an unsaved document)."""
     balance = volume_check(chop)
     box = chop.Source.Mesh.BoundBox if chop.Source.isDerivedFrom("Mesh::Feature") \
         else features.source_shape(chop.Source).BoundBox
@@ -558,7 +558,7 @@ def report(chop, input_path, files, timings, extra=None, kind="document", scad=N
         cuts.append({"name": plane.Label, "normal": list(normal), "offset_mm": offset,
                      "piece": plane.Splits})
     return {"schema": REPORT_SCHEMA,
-            "input": {"path": os.path.abspath(input_path), "kind": kind,
+            "input": {"path": input_path, "kind": kind,
                       **({"scad": scad.to_dict()} if scad else {}),
                       "volume_mm3": balance.whole,
                       "volume_method": balance.method,
