@@ -37,22 +37,28 @@ def validated_solid(shape, what):
 def check_summary(shape):
     """What OCC's argument check (Part's check(True)) finds on a shape, as '' or
     "; OCC's check finds 2 self-intersecting faces, …" for a message."""
+    found = {}
+    for line in _check_errors(shape).splitlines():
+        kind, _, problem = line.strip().partition(": BOPAlgo")
+        if problem and kind.startswith("Error in "):
+            what = (problem.strip(" _").replace("SelfIntersect", "self-intersecting")
+                    .replace("InvalidCurveOnSurface", "with a curve off its surface"))
+            key = (kind[len("Error in "):].lower(), what)
+            found[key] = found.get(key, 0) + 1
+    if not found:
+        return ""
+    return "; OCC's check finds " + ", ".join(
+        f"{n} {what} {kind}{'s' if n > 1 else ''}" for (kind, what), n in found.items())
+
+
+def _check_errors(shape):
+    """What OCC's argument check (BOPAlgo_ArgumentAnalyzer, Part's check(True)) reports on a
+    shape: "" when it finds nothing."""
     try:
         shape.check(True)
         return ""
     except Exception as error:      # Part raises a plain ValueError listing what it found
-        found = {}
-        for line in str(error).splitlines():
-            kind, _, problem = line.strip().partition(": BOPAlgo")
-            if problem and kind.startswith("Error in "):
-                what = (problem.strip(" _").replace("SelfIntersect", "self-intersecting")
-                        .replace("InvalidCurveOnSurface", "with a curve off its surface"))
-                key = (kind[len("Error in "):].lower(), what)
-                found[key] = found.get(key, 0) + 1
-        if not found:
-            return ""
-        return "; OCC's check finds " + ", ".join(
-            f"{n} {what} {kind}{'s' if n > 1 else ''}" for (kind, what), n in found.items())
+        return str(error) or "check failed"
 
 
 def search_deflection(shape):
@@ -270,12 +276,10 @@ def boolean_fuzz(shape):
     flags — NIST CTC-02, valid and closed, has self-intersecting vertices and curves 8 µm off
     their faces — exact commons gave all of a part, none of it, or 43 % too much; fuzzy ones
     at 16 µm (1e-3 was not enough) add up to the solid within 3e-6."""
-    try:
-        shape.check(True)
+    if not _check_errors(shape):
         return 0.0
-    except Exception:       # Part raises a plain ValueError listing what it found
-        tolerances = [v.Tolerance for v in shape.Vertexes] + [e.Tolerance for e in shape.Edges]
-        return max(2 * max(tolerances, default=0.0), 1e-5)
+    tolerances = [v.Tolerance for v in shape.Vertexes] + [e.Tolerance for e in shape.Edges]
+    return max(2 * max(tolerances, default=0.0), 1e-5)
 
 
 def cut_piece(source, steps, fuzzy=0.0):
