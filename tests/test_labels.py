@@ -104,6 +104,20 @@ def test_place_shrinks_and_turns_the_text_in_a_narrow_strip(labels):
     assert outline.buffer(MIN_WALL).within(region)
 
 
+def test_place_keeps_the_pose_found_where_centring_finds_none(labels):
+    """Fuzz example 69 (a closed cylindrical shell, 4.9 mm walls): the room on the cut face is a
+    thin ring beside connectors; a pose fitted, but the centring pass's finer grid of centres
+    found none, and the chop failed with "'NoneType' object is not subscriptable"."""
+    import json
+    import shapely
+    with open(os.path.join(os.path.dirname(__file__), "data", "label_narrow_cut_face.json")) as f:
+        region, keepouts, text, wall, options = json.load(f)
+    region, keepouts = shapely.from_wkt(region), [shapely.from_wkt(k) for k in keepouts]
+    outline, height = labels.place(region, keepouts, text, wall, **options)
+    assert labels.MIN_HEIGHT_MM <= height <= options["max_height"]
+    assert outline.buffer(wall).within(region.difference(shapely.union_all(keepouts)))
+
+
 def test_place_skips_a_face_too_narrow_for_5_mm(labels):
     with pytest.raises(labels.LabelSkipped, match="no room for a label of at least 5 mm"):
         labels.place(box(0, 0, 4, 40), [], "3", MIN_WALL)

@@ -199,7 +199,10 @@ def place(region, keepouts, text, min_wall, min_height=MIN_HEIGHT_MM, max_height
             middle = (low + high) / 2
             attempt = _fit(free, clear, base, middle, min_wall)
             low, high, fit = (middle, high, attempt) if attempt else (low, middle, fit)
-    return _fit(free, clear, base, fit[1], min_wall, angles=(fit[2],), centre=True)[:2]
+    # The pose of that height and angle farthest from the edges; its finer grid of centres may
+    # miss the narrow room the first pose found (a thin shell's cut face): then that one.
+    centred = _fit(free, clear, base, fit[1], min_wall, angles=(fit[2],), centre=True)
+    return (centred or fit)[:2]
 
 
 def _inradius(area):
