@@ -82,7 +82,7 @@ corpus: setup
 # Hundreds of random CSG solids chopped and checked (tests/test_fuzz.py runs a few in CI);
 # writes fuzz-report.md with the counts tried / chopped / refused / failed.
 fuzz: setup
-	$(VENV)/bin/python tools/fuzz.py --examples 300
+	$(VENV)/bin/python tools/fuzz.py --examples 300 --jobs $$(nproc)
 
 clean:
 	rm -rf $(VENV) out
