@@ -131,6 +131,8 @@ try:
         panel.accept()
         wait(panel)
         res["status"] = panel.status.text() if task_panel.ACTIVE else "closed after the chop"
+        panel.accept()                 # OK on the result shown: keep it
+        res["closed_by_ok"] = not task_panel.ACTIVE
         res["objects_after"] = [o.Name for o in doc.Objects]
         res["undo"] = list(doc.UndoNames)
         chop = panel.chop
@@ -172,6 +174,7 @@ try:
             res["reopened_size"] = [b.value() for b in panel.size]
             panel.accept()
             wait(panel)
+            panel.accept()
             try:                       # the old Chop was deleted (FreeCAD may reuse its name)
                 old_gone = chop.Name is None       # 1.0: a deleted object has no Name
             except Exception:
@@ -295,7 +298,7 @@ def test_chop_with_dependencies(bare, tmp_path):
     added = [n for n in result["objects_after"] if n not in result["objects_before"]]
     assert result["boxes"] == [], "Chop failed in the GUI: %s" % result["boxes"]
     assert added, result["status"]
-    assert result["undo"][:1] == ["Chop"]
+    assert result["undo"][:1] == ["Chop"] and result["closed_by_ok"] is True
     assert result["pieces"] >= 2 and result["source_visible"] is False
     assert all(n in result["tree"] for n in added if n.startswith(("Piece", "CutPlane")))
     # Editing the Chop's clearance recomputes the sockets: the female piece loses volume.

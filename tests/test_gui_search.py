@@ -161,8 +161,10 @@ try:
     res["fields_enabled_while_searching"] = panel.fields.isEnabled()
     res["chop_done"] = wait_done(panel, 240)
     res["chop_status"] = panel.status.text() if task_panel.ACTIVE else "closed"
+    res["chop_result"] = panel.result.text() if panel.result.isVisible() else None
     chop = panel.chop
     res["undo_after_chop"] = list(doc.UndoNames)[:1]
+    res["kept_by_ok"] = panel.accept() is True and not task_panel.ACTIVE
     res["pieces"] = len(document.pieces_of(chop)) if chop else 0
     res["plan"] = json.loads(chop.Plan) if chop else None
     text = console_text()
@@ -195,6 +197,19 @@ try:
             res["searched_again_cuts"] = json.loads(namespace["_chop"].Plan)["cuts"]
             document.remove_chop(namespace["_chop"])
     doc.recompute()
+
+    # --- Cancel after the chop is shown removes it: the document is as it was
+    objects, undo = [o.Name for o in doc.Objects], doc.UndoCount
+    panel = open_panel(bar)
+    panel.accept()
+    wait_done(panel, 240)
+    res["discard"] = {"made": panel.chop is not None, "panel_open": bool(task_panel.ACTIVE),
+                      "objects_made": len(doc.Objects) - len(objects)}
+    panel.reject()
+    res["discard"].update(objects=[o.Name for o in doc.Objects] == objects,
+                          undo=doc.UndoCount - undo, closed=not task_panel.ACTIVE,
+                          source_visible=bar.ViewObject.Visibility,
+                          recompute=doc.recompute())
 
     # --- the preview during a search, then Cancel: within a second, workers gone, preview gone
     ball = doc.addObject("Part::Sphere", "Ball")
@@ -283,6 +298,7 @@ try:
     wait_done(panel, 200)
     res["bracket_plan"] = json.loads(panel.chop.Plan) if panel.chop else None
     res["bracket_status"] = panel.status.text() if task_panel.ACTIVE else "closed"
+    panel.accept()
 except Exception:
     res["errors"].append(traceback.format_exc())
 finally:
@@ -340,6 +356,11 @@ def test_chop_is_recorded_and_rerun_restores_every_setting(gui):
     assert gui["fields_enabled_while_searching"] is False
     assert gui["undo_after_chop"] == ["Chop"], gui["chop_status"]
     assert gui["pieces"] >= 2 and gui["labels_prop"] is False
+    # The panel stays open on the result: pieces, connectors and the objective's terms (the
+    # paper's user study found people read them); OK keeps it.
+    assert f"into {gui['pieces']} pieces" in gui["chop_status"], gui["chop_status"]
+    assert gui["chop_result"] and "f = " in gui["chop_result"] and "part " in gui["chop_result"]
+    assert gui["kept_by_ok"] is True
     chosen, rerun = gui["chosen"], gui["rerun_options"]
     assert chosen["avoid"] == ["Face1"] and chosen["prefer"] == ["Face3", "Face4"]
     assert chosen["upright"] == [0.0, 1.0, 0.0] and chosen["seed"] == 7
@@ -353,6 +374,13 @@ def test_chop_is_recorded_and_rerun_restores_every_setting(gui):
     assert gui["replayed_plan"] == gui["plan"]
     assert gui["replayed_pieces"] == gui["pieces"]
     assert gui["searched_again_cuts"] == gui["plan"]["cuts"]
+
+
+def test_cancel_on_the_result_removes_the_chop(gui):
+    d = gui["discard"]
+    assert d["made"] is True and d["panel_open"] is True and d["objects_made"] > 0
+    assert d["objects"] is True and d["undo"] == 0 and d["closed"] is True
+    assert d["source_visible"] is True and d["recompute"] == 0
 
 
 def test_preview_during_the_search_and_cancel_within_a_second(gui):

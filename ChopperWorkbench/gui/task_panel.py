@@ -63,7 +63,8 @@ class ChopTaskPanel:
         self.cancel = threading.Event()
         self.progress = self._shown = None
         self.error = None
-        self.chop = None
+        self.chop = None              # the Chop made, shown in the panel until OK or Cancel
+        self.undo_mark = None         # the document's UndoCount right after making it
         self.preview = None
         self.started = None
         self.timer = QtCore.QTimer()
@@ -128,6 +129,11 @@ class ChopTaskPanel:
             label.setSizePolicy(QtGui.QSizePolicy.Ignored, QtGui.QSizePolicy.Preferred)
             outer.addWidget(label)
         outer.addWidget(self.bar)
+        self.result = QtGui.QLabel()          # the objective's terms of the chop just made
+        self.result.setWordWrap(True)
+        self.result.setSizePolicy(QtGui.QSizePolicy.Ignored, QtGui.QSizePolicy.Preferred)
+        self.result.hide()
+        outer.addWidget(self.result)
         if defaults["result"]:
             last = QtGui.QLabel(translate("Chopper", "Last result: {0}")
                                 .format(_terms(defaults["result"])))
@@ -347,7 +353,11 @@ class ChopTaskPanel:
         return self.worker is not None and self.worker.is_alive()
 
     def accept(self):
-        """OK: start the search; the panel closes when the result is in the document."""
+        """OK: start the search; once the result is in the document (shown in the panel with
+        its objective's terms), OK keeps it and closes."""
+        if self.chop is not None:
+            self._close()
+            return True
         if self.running:
             return False
         problem = self._printer_problem()
@@ -375,8 +385,10 @@ class ChopTaskPanel:
 
     def reject(self):
         """Cancel: end a running search at once (its worker processes are killed; nothing is
-        added), then close."""
-        if self.running:
+        added), or remove the chop just made (undo its step), then close."""
+        if self.chop is not None:
+            self._discard()
+        elif self.running:
             self.cancel.set()
             self.job.stop()
             self.status.setText(translate("Chopper", "Cancelling…"))
@@ -469,10 +481,30 @@ class ChopTaskPanel:
             self._show_error(error)
             return
         self.doc.commitTransaction()
+        self.undo_mark = self.doc.UndoCount
+        seconds = self.job_seconds()
         FreeCAD.Console.PrintMessage(
             "Chopper: search {0:.1f} s; objective {1}\n".format(
-                self.job_seconds(), _terms(self.job.plan.objective)))
-        self._close()
+                seconds, _terms(self.job.plan.objective)))
+        self.status.setText(translate(
+            "Chopper", "Chopped into {0} pieces with {1} connectors in {2}. OK keeps them, "
+                       "Cancel removes them.")
+            .format(len(document.pieces_of(self.chop)), len(document.connectors_of(self.chop)),
+                    _duration(seconds)))
+        self.result.setText(translate("Chopper", "Objective {0}")
+                            .format(_terms(self.job.plan.objective)))
+        self.result.show()
+
+    def _discard(self):
+        """Undo the step that made the chop, if it is still the last one (else say how)."""
+        if self.doc.UndoCount == self.undo_mark and self.doc.UndoNames[:1] == ["Chop"]:
+            self.doc.undo()
+            self.doc.recompute()
+        else:
+            FreeCAD.Console.PrintWarning(
+                "Chopper: the document changed after the chop, so it was kept; remove it with "
+                "Edit > Undo or by deleting the Chop\n")
+        self.chop = None
 
     def job_seconds(self):
         return time.perf_counter() - self.started if self.started else 0.0
