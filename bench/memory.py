@@ -1,8 +1,10 @@
-"""`make bench-memory`: memory of one long FreeCAD session. Ten chops of the sample bracket in
-one process through the document API the GUI uses (cad.document.chop_job → run → build, then
-the export the GUI's Export writes), each in a new document closed after it; the process's
-resident memory (VmRSS) after each, and its peak (VmHWM). A leak shows as a rise chop after
-chop. Writes bench/memory.md and memory.json stamped with the commit measured.
+"""`make bench-memory`: memory of one long FreeCAD session, two ways. Ten chops of the sample
+bracket (1) in one Python process through the document API the GUI uses (cad.document.chop_job
+→ run → build, then the export the GUI's Export writes), and (2) in the FreeCAD GUI itself,
+under Xvfb, as a user makes them: the Chop panel's OK (the search runs in its worker process),
+OK on the result, the export, the document closed. Each in a new document closed after it; the
+process's resident memory (VmRSS) after each, and its peak (VmHWM). A leak shows as a rise chop
+after chop. Writes bench/memory.md and memory.json stamped with the commit measured.
 
 Usage: python bench/memory.py [--out DIR] [--chops N]"""
 
@@ -18,6 +20,72 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from bench.run import ROOT, measured_commit  # noqa: E402
 
 MODEL = os.path.join(ROOT, "samples", "shelf_bracket.step")
+PRINTER = (200.0, 200.0, 200.0)
+
+# The same chops in FreeCAD's GUI: the panel as a user drives it. $MEMORY_OUT gets the rows.
+GUI_SCRIPT = r'''
+import gc, json, os, tempfile, time, traceback
+import FreeCAD as App
+import FreeCADGui as Gui
+from PySide import QtGui
+
+def status_mb(field):
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith(field + ":"):
+                return int(line.split()[1]) / 1024.0
+
+def pump_until(condition, seconds):
+    end = time.perf_counter() + seconds
+    while not condition() and time.perf_counter() < end:
+        QtGui.QApplication.processEvents()
+        time.sleep(0.05)
+    return condition()
+
+res = {"rows": [], "errors": []}
+try:
+    Gui.activateWorkbench("ChopperWorkbench")
+    import Part
+    from ChopperWorkbench.gui import task_panel
+    from ChopperWorkbench.cad import document, export
+    printer = json.loads(os.environ["MEMORY_PRINTER"])
+    scratch = tempfile.mkdtemp()
+    res["rows"].append({"chop": 0, "seconds": 0.0, "rss_mb": status_mb("VmRSS"), "pieces": 0})
+    for k in range(1, int(os.environ["MEMORY_CHOPS"]) + 1):
+        started = time.perf_counter()
+        doc = App.newDocument("Memory%d" % k)
+        source = doc.addObject("Part::Feature", "Bracket")
+        source.Shape = Part.read(os.environ["MEMORY_MODEL"])
+        doc.recompute()
+        Gui.Selection.clearSelection()
+        Gui.Selection.addSelection(source)
+        Gui.runCommand("Chopper_Chop")
+        panel = task_panel.ACTIVE[0]
+        panel.preset.setCurrentIndex(panel.preset.count() - 1)      # Custom
+        for box, v in zip(panel.size, printer):
+            box.setValue(v)
+        panel.accept()
+        if not pump_until(lambda: not (panel.running or panel.timer.isActive()), 900):
+            raise RuntimeError("chop %d did not finish" % k)
+        if panel.chop is None:
+            raise RuntimeError("chop %d: %s" % (k, panel.status.text()))
+        pieces = len(document.pieces_of(panel.chop))
+        export.export_chop(panel.chop, os.path.join(scratch, "chop%d" % k))
+        panel.accept()                       # OK on the result: keep it
+        App.closeDocument(doc.Name)
+        del panel, source, doc
+        gc.collect()
+        pump_until(lambda: False, 0.5)       # let Qt delete what the closed document showed
+        res["rows"].append({"chop": k, "seconds": time.perf_counter() - started,
+                            "rss_mb": status_mb("VmRSS"), "pieces": pieces})
+    res["peak_mb"] = status_mb("VmHWM")
+except Exception:
+    res["errors"].append(traceback.format_exc())
+finally:
+    with open(os.environ["MEMORY_OUT"], "w") as f:
+        json.dump(res, f)
+    os._exit(0)
+'''
 
 
 def status_mb(field):
@@ -29,23 +97,18 @@ def status_mb(field):
     return float("nan")
 
 
-def main():
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--out", default=os.path.join(ROOT, "bench"))
-    parser.add_argument("--chops", type=int, default=10)
-    args = parser.parse_args()
-    from ChopperWorkbench.cad.freecad import ensure_freecad
-    App = ensure_freecad()
+def in_process(App, chops):
+    """(rows, peak MB) of ``chops`` chops through the document API in this process."""
     import Part
     from ChopperWorkbench.cad import document, export
     rows = [{"chop": 0, "seconds": 0.0, "rss_mb": status_mb("VmRSS"), "pieces": 0}]
     with tempfile.TemporaryDirectory() as scratch:
-        for k in range(1, args.chops + 1):
+        for k in range(1, chops + 1):
             started = time.perf_counter()
             doc = App.newDocument(f"Memory{k}")
             source = doc.addObject("Part::Feature", "Bracket")
             source.Shape = Part.read(MODEL)
-            job = document.chop_job(source)
+            job = document.chop_job(source, printer=PRINTER)
             job.run()
             chop = job.build(doc)
             pieces = len(document.pieces_of(chop))
@@ -56,25 +119,71 @@ def main():
             rows.append({"chop": k, "seconds": time.perf_counter() - started,
                          "rss_mb": status_mb("VmRSS"), "pieces": pieces})
             print(json.dumps(rows[-1]), flush=True)
-    peak = status_mb("VmHWM")
-    commit = measured_commit()
-    second, last = rows[2]["rss_mb"] if len(rows) > 2 else rows[-1]["rss_mb"], rows[-1]["rss_mb"]
+    return rows, status_mb("VmHWM")
+
+
+def in_gui(App, chops):
+    """(rows, peak MB) of ``chops`` chops through the Chop panel in FreeCAD's GUI (Xvfb), with
+    this Python's packages where the install hint puts them."""
+    import sysconfig
+    from tools import freecad_gui
+    packages = freecad_gui.dependency_packages(sysconfig.get_paths()["purelib"],
+                                               (int(v) for v in App.Version()[:2]))
+    with tempfile.TemporaryDirectory() as work:
+        out = os.path.join(work, "rows.json")
+        _, output, _ = freecad_gui.run(
+            GUI_SCRIPT, work, args=["-M", ROOT], packages=packages, timeout=600 * chops,
+            env={"MEMORY_OUT": out, "MEMORY_CHOPS": str(chops), "MEMORY_MODEL": MODEL,
+                 "MEMORY_PRINTER": json.dumps(PRINTER)})
+        if not os.path.exists(out):
+            raise SystemExit("the GUI run wrote no result; FreeCAD said:\n" + output[-3000:])
+        with open(out) as f:
+            result = json.load(f)
+    if result["errors"]:
+        raise SystemExit("the GUI run failed:\n" + "\n".join(result["errors"]))
+    return result["rows"], result["peak_mb"]
+
+
+def summary(rows, peak):
+    second = rows[2]["rss_mb"] if len(rows) > 2 else rows[-1]["rss_mb"]
+    last = rows[-1]["rss_mb"]
     per_chop = (last - second) / max(len(rows) - 3, 1)
+    return (f"resident memory after the 2nd chop {second:.0f} MB, after the last {last:.0f} MB "
+            f"({per_chop:+.1f} MB per chop from the 2nd on, {100 * (last / second - 1):+.0f} %); "
+            f"peak {peak:.0f} MB; before the first chop {rows[0]['rss_mb']:.0f} MB")
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--out", default=os.path.join(ROOT, "bench"))
+    parser.add_argument("--chops", type=int, default=10)
+    args = parser.parse_args()
+    from ChopperWorkbench.cad.freecad import ensure_freecad
+    App = ensure_freecad()
+    runs = {"process": in_process(App, args.chops), "gui": in_gui(App, args.chops)}
+    commit = measured_commit()
     lines = [f"Measured at commit {commit} by `make bench-memory`: {args.chops} chops of "
-             "samples/shelf_bracket.step (200 mm printer, defaults) in one process, each "
-             "searched, built, exported and its document closed.", "",
-             f"Resident memory after the 2nd chop {second:.0f} MB, after the last "
-             f"{last:.0f} MB ({per_chop:+.1f} MB per chop from the 2nd on); peak "
-             f"{peak:.0f} MB. Before the first chop (FreeCAD and the workbench imported): "
-             f"{rows[0]['rss_mb']:.0f} MB.", "",
-             "| chop | pieces | s | resident MB |", "|---|---|---|---|"]
-    lines += [f"| {r['chop']} | {r['pieces']} | {r['seconds']:.1f} | {r['rss_mb']:.0f} |"
-              for r in rows]
+             f"samples/shelf_bracket.step ({'x'.join(f'{v:g}' for v in PRINTER)} mm printer, "
+             "default settings), each searched, built, exported and its document closed "
+             f"(load average at the end: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores).",
+             "",
+             f"- In one Python process through the document API (FreeCAD "
+             f"{'.'.join(App.Version()[:3])} and the workbench imported first): "
+             f"{summary(*runs['process'])}.",
+             "- In the FreeCAD GUI under Xvfb, through the Chop panel (its search in a worker "
+             f"process, not counted here): {summary(*runs['gui'])}.", "",
+             "| chop | pieces | s | resident MB | GUI: pieces | s | resident MB |",
+             "|---|---|---|---|---|---|---|"]
+    for mine, gui in zip(runs["process"][0], runs["gui"][0]):
+        lines.append(f"| {mine['chop']} | {mine['pieces']} | {mine['seconds']:.1f} | "
+                     f"{mine['rss_mb']:.0f} | {gui['pieces']} | {gui['seconds']:.1f} | "
+                     f"{gui['rss_mb']:.0f} |")
     os.makedirs(args.out, exist_ok=True)
     with open(os.path.join(args.out, "memory.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
     with open(os.path.join(args.out, "memory.json"), "w") as f:
-        json.dump({"commit": commit, "peak_mb": peak, "rows": rows}, f, indent=1)
+        json.dump({"commit": commit, **{name: {"peak_mb": peak, "rows": rows}
+                                        for name, (rows, peak) in runs.items()}}, f, indent=1)
     print("written to", os.path.join(args.out, "memory.md"))
 
 

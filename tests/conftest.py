@@ -69,15 +69,12 @@ def gui_packages():
     """(path in the user data folder, venv site-packages) where the install hint tells users to
     put the dependencies: AdditionalPythonPackages, in a pyXY subfolder from 0.21 on."""
     from ChopperWorkbench.cad.freecad import ensure_freecad
-    major, minor = (int(v) for v in ensure_freecad().Version()[:2])
+    from tools import freecad_gui
     site = dependency_site_packages()
     if not site.is_dir():
         pytest.fail("no site-packages with the dependencies at %s (make the venv, or set "
                     "CHOPPER_GUI_SITE_PACKAGES)" % site)
-    rel = "AdditionalPythonPackages"
-    if (major, minor) >= (0, 21):
-        rel += "/py%d%d" % sys.version_info[:2]
-    return rel, site
+    return freecad_gui.dependency_packages(site, (int(v) for v in ensure_freecad().Version()[:2]))
 
 
 def run_gui_script(script, tmp, timeout, env=None):

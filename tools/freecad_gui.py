@@ -10,6 +10,7 @@ import os
 import shutil
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -29,6 +30,16 @@ def find_binaries():
 def user_data_dir(workdir):
     """FreeCAD's user data folder under the throw-away HOME of `workdir`."""
     return Path(workdir) / "home" / ".local" / "share" / "FreeCAD"
+
+
+def dependency_packages(site, freecad_version):
+    """(folder inside FreeCAD's user data, ``site``): where the install hint tells users to put
+    the dependencies for FreeCAD ``freecad_version`` ((major, minor)) — AdditionalPythonPackages,
+    in a pyXY subfolder (FreeCAD's Python, here this one's) from 0.21 on. For run(packages=)."""
+    folder = "AdditionalPythonPackages"
+    if tuple(freecad_version) >= (0, 21):
+        folder += "/py%d%d" % sys.version_info[:2]
+    return folder, site
 
 
 def run(script_text, workdir, *, args=(), env=None, link_addon=False, packages=None,

@@ -146,11 +146,15 @@ def main(argv):
 
     # The workbench's proxies need trimesh & co.: let FreeCAD's Python see the venv.
     site = REPO / ".venv" / "lib" / ("python%d.%d" % sys.version_info[:2]) / "site-packages"
+    sys.path.insert(0, str(REPO))
+    from ChopperWorkbench.cad.freecad import ensure_freecad
+    version = (int(v) for v in ensure_freecad().Version()[:2])
     with tempfile.TemporaryDirectory(prefix="chopper_render_") as tmp:
         try:
             returncode, output, elapsed = freecad_gui.run(
                 GUI_SCRIPT, tmp, args=("-M", str(REPO)), timeout=TIMEOUT_S,
-                packages=("AdditionalPythonPackages", site) if site.is_dir() else None,
+                packages=(freecad_gui.dependency_packages(site, version) if site.is_dir()
+                          else None),
                 env={"RENDER_DOC": str(doc), "RENDER_OUT": str(IMAGES)})
         except TimeoutError as error:
             print(error.output[-3000:], "\nFreeCAD did not finish in %d s" % TIMEOUT_S,
