@@ -75,8 +75,10 @@ def face_names(text):
 
 
 def _parser():
-    from .core.connectors import KINDS
+    from .core.connectors import KINDS, ConnectorSettings
+    from .core.problem import SearchSettings
     from .cad.openscad import TIMEOUT_S
+    search, joints = SearchSettings(printer=(1.0, 1.0, 1.0)), ConnectorSettings()  # defaults
     parser = _Parser(
         prog="chopper", description="Split a model too big for a 3D printer into printable "
         "pieces with planar cuts (after Chopper, Luo et al. 2012).")
@@ -112,36 +114,40 @@ def _parser():
     chop.add_argument("--solid", type=int, metavar="N",
                       help="chop only the Nth separate solid (or mesh body) of the input, in "
                       "file order; by default each is chopped on its own into DIR/<name>-solidN")
-    chop.add_argument("--beam-width", type=int, default=4, metavar="N",
+    chop.add_argument("--beam-width", type=int, default=search.beam_width, metavar="N",
                       help="trees kept at each search step; larger is slower and may find "
-                      "better cuts (default 4)")
-    chop.add_argument("--plane-spacing", type=float, default=5.0, metavar="MM",
-                      help="distance between candidate cut offsets, in mm (default 5)")
-    chop.add_argument("--connector", choices=KINDS, default="auto",
+                      f"better cuts (default {search.beam_width})")
+    chop.add_argument("--plane-spacing", type=float, default=search.plane_spacing, metavar="MM",
+                      help="distance between candidate cut offsets, in mm (default "
+                      f"{search.plane_spacing:g})")
+    chop.add_argument("--connector", choices=KINDS, default=joints.kind,
                       help="joints on the cut faces: 'auto' (pegs where they fit, keys on walls "
                       "too thin for one; default), 'pentagon' (a pentagonal peg on one piece in "
                       "a socket of the other), 'key' (a rectangular tongue along the wall in a "
                       "groove), 'dowel' (a hole in both pieces and a separate pin piece), "
                       "'none' (glue only)")
-    chop.add_argument("--connector-radius", type=float, default=5.0, metavar="MM",
+    chop.add_argument("--connector-radius", type=float, default=joints.radius, metavar="MM",
                       help="preferred connector circumradius; thin sections get smaller ones, "
-                      "down to --min-connector-radius (default 5)")
-    chop.add_argument("--min-connector-radius", type=float, default=2.0, metavar="MM",
+                      f"down to --min-connector-radius (default {joints.radius:g})")
+    chop.add_argument("--min-connector-radius", type=float, default=joints.min_radius,
+                      metavar="MM",
                       help="the smallest connector circumradius: the search keeps room for at "
                       "least this on every cross-section, and refuses fins thinner than 3 × it "
-                      "(default 2)")
+                      f"(default {joints.min_radius:g})")
     chop.add_argument("--connector-length", type=float, metavar="MM",
                       help="how far a connector reaches into the mating piece (default 2 × "
                       "its circumradius)")
-    chop.add_argument("--clearance", type=float, default=0.2, metavar="MM",
-                      help="gap between peg and socket walls, per side (default 0.2)")
-    chop.add_argument("--depth-clearance", type=float, default=0.3, metavar="MM",
-                      help="gap at the bottom of a socket (default 0.3)")
-    chop.add_argument("--min-wall", type=float, default=1.2, metavar="MM",
-                      help="material required around every socket (default 1.2)")
-    chop.add_argument("--seed", type=int, default=0, metavar="N",
+    chop.add_argument("--clearance", type=float, default=joints.clearance, metavar="MM",
+                      help=f"gap between peg and socket walls, per side (default "
+                      f"{joints.clearance:g})")
+    chop.add_argument("--depth-clearance", type=float, default=joints.depth_clearance,
+                      metavar="MM", help="gap at the bottom of a socket (default "
+                      f"{joints.depth_clearance:g})")
+    chop.add_argument("--min-wall", type=float, default=joints.min_wall, metavar="MM",
+                      help=f"material required around every socket (default {joints.min_wall:g})")
+    chop.add_argument("--seed", type=int, default=joints.seed, metavar="N",
                       help="seed of the connector placement; the same seed gives the same "
-                      "connectors (default 0)")
+                      f"connectors (default {joints.seed})")
     chop.add_argument("--allow-missing-connectors", action="store_true",
                       help="exit 0 even when a cross-section component is too thin for any "
                       "connector (it is glued, and named in the report); otherwise the pieces "
@@ -154,18 +160,21 @@ def _parser():
     chop.add_argument("--upright", type=vector, metavar="X,Y,Z",
                       help="the model's up direction in use: turns on the structural objective "
                       "(cuts avoid the sections most stressed by its own weight)")
-    chop.add_argument("--density", type=float, default=1.24, metavar="G_CM3",
-                      help="material density for the structural objective (default 1.24, PLA)")
-    chop.add_argument("--youngs-modulus", type=float, default=3500.0, metavar="MPA",
-                      help="material stiffness for the structural objective (default 3500, PLA)")
+    density = round(search.density * 1e9, 9)        # tonne/mm³ → g/cm³
+    chop.add_argument("--density", type=float, default=density, metavar="G_CM3",
+                      help="material density for the structural objective (default "
+                      f"{density:g}, PLA)")
+    chop.add_argument("--youngs-modulus", type=float, default=search.youngs_modulus,
+                      metavar="MPA", help="material stiffness for the structural objective "
+                      f"(default {search.youngs_modulus:g}, PLA)")
     chop.add_argument("--avoid-faces", type=face_names, default=[], metavar="Face3,Face7",
                       help="CAD input: faces where seams should not run")
     chop.add_argument("--prefer-faces", type=face_names, default=[], metavar="Face1",
                       help="CAD input: faces where seams may run")
-    chop.add_argument("--normals", type=int, default=129, metavar="N",
-                      help="uniform cut directions tried (plus each part's 3 box axes); 129 "
-                      "(the paper's subdivided octahedron) by default")
-    chop.add_argument("--workers", type=int, default=0, metavar="N",
+    chop.add_argument("--normals", type=int, default=search.normal_count, metavar="N",
+                      help="uniform cut directions tried (plus each part's 3 box axes); "
+                      f"{search.normal_count} (the paper's subdivided octahedron) by default")
+    chop.add_argument("--workers", type=int, default=search.workers, metavar="N",
                       help="processes evaluating cuts (default: all cores)")
     chop.add_argument("--labels", action=argparse.BooleanOptionalAction, default=True,
                       help="deboss each piece's number, and the number of the piece it joins "

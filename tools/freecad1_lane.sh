@@ -15,6 +15,15 @@ stamp="$root/.chopper-root-ready"
 sudo=""
 [ "$(id -u)" = 0 ] || sudo=sudo
 
+# One run at a time per root: a second run would delete the first one's copy of the repository
+# (its working directory: the 1.0 lane's pytest then failed in os.getcwd()) and unmount its
+# /proc. A second run waits for the first (flock -o: the lock is not inherited by the suite).
+if [ -z "${FREECAD1_LOCKED:-}" ]; then
+  $sudo mkdir -p "$(dirname "$root")"
+  if ! flock -n "$root.lock" true; then echo "FreeCAD 1.0 lane: waiting for another run in $root"; fi
+  FREECAD1_LOCKED=1 exec flock -o "$root.lock" bash "$0" "$@"
+fi
+
 mounted=()
 unmount_all() {
   for ((i = ${#mounted[@]} - 1; i >= 0; i--)); do
