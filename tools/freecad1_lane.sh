@@ -103,7 +103,9 @@ suite=$(date +%s)
 # the venv lives outside the copy and is kept; make reinstalls into it when pyproject.toml is
 # newer than its stamp (a fresh clone always is: about 20 s with pip's cache)
 status=0
-in_root make -C /src/ChopperWorkbench test VENV=/opt/chopper-venv PYTEST_ARGS="$*" || status=$?
+# X displays from :199, apart from the host's (.ci/run runs both lanes at once)
+in_root env CHOPPER_FIRST_DISPLAY=199 make -C /src/ChopperWorkbench test VENV=/opt/chopper-venv \
+  PYTEST_ARGS="$*" || status=$?
 unmount_all
 echo "FreeCAD 1.0 lane: suite $(( $(date +%s) - suite )) s, whole lane $(( $(date +%s) - start )) s, exit $status"
 exit $status

@@ -88,7 +88,10 @@ def run(script_text, workdir, *, args=(), env=None, link_addon=False, packages=N
     # first: a FreeCAD option (-M, --log-file ...) placed before the script file
     # makes it die with "Unknown option: -M". After the file, Python treats them
     # as the script's arguments, and FreeCAD's own parser still reads them.
-    cmd = [xvfb, "-a", "-s", "-screen 0 1280x1024x24", freecad, str(script),
+    # -n: the first display tried; the FreeCAD 1.0 lane's chroot has its own /tmp (and so its
+    # own lock files) but shares the host's abstract X sockets, so it starts elsewhere.
+    first_display = os.environ.get("CHOPPER_FIRST_DISPLAY", "99")
+    cmd = [xvfb, "-n", first_display, "-a", "-s", "-screen 0 1280x1024x24", freecad, str(script),
            "--log-file", str(workdir / LOG_NAME), *args]
     start = time.monotonic()
     proc = subprocess.Popen(cmd, env=full_env, cwd=workdir, stdout=subprocess.PIPE,
