@@ -70,7 +70,8 @@ bench-print: setup
 bench-openscad: setup
 	$(VENV)/bin/python bench/openscad.py --out bench
 
-# Memory of one long session: ten chops of the sample bracket in one process (bench/memory.md).
+# Memory and search time of one long session: ten chops of the sample bracket in one process and
+# in the GUI (bench/memory.md; the GUI / command line search ratio).
 bench-memory: setup
 	$(VENV)/bin/python bench/memory.py --out bench
 

@@ -4,7 +4,9 @@ bracket (1) in one Python process through the document API the GUI uses (cad.doc
 under Xvfb, as a user makes them: the Chop panel's OK (the search runs in its worker process),
 OK on the result, the export, the document closed. Each in a new document closed after it; the
 process's resident memory (VmRSS) after each, and its peak (VmHWM). A leak shows as a rise chop
-after chop. Writes bench/memory.md and memory.json stamped with the commit measured.
+after chop. Each chop's search time too, both ways: the GUI's worker against the headless
+search (the command line's), the ratio README quotes. Writes bench/memory.md and memory.json
+stamped with the commit measured.
 
 Usage: python bench/memory.py [--out DIR] [--chops N]"""
 
@@ -50,6 +52,8 @@ try:
     from ChopperWorkbench.cad import document, export
     printer = json.loads(os.environ["MEMORY_PRINTER"])
     scratch = tempfile.mkdtemp()
+    import numpy
+    res["numpy"] = numpy.__version__          # the worker's too: it has FreeCAD's sys.path
     res["rows"].append({"chop": 0, "seconds": 0.0, "rss_mb": status_mb("VmRSS"), "pieces": 0})
     for k in range(1, int(os.environ["MEMORY_CHOPS"]) + 1):
         started = time.perf_counter()
@@ -64,9 +68,12 @@ try:
         panel.preset.setCurrentIndex(panel.preset.count() - 1)      # Custom
         for box, v in zip(panel.size, printer):
             box.setValue(v)
+        ok = time.perf_counter()
         panel.accept()
         if not pump_until(lambda: not (panel.running or panel.timer.isActive()), 900):
             raise RuntimeError("chop %d did not finish" % k)
+        to_result = time.perf_counter() - ok
+        search_s = panel.progress.elapsed_s          # the worker's own search
         if panel.chop is None:
             raise RuntimeError("chop %d: %s" % (k, panel.status.text()))
         pieces = len(document.pieces_of(panel.chop))
@@ -77,7 +84,8 @@ try:
         gc.collect()
         pump_until(lambda: False, 0.5)       # let Qt delete what the closed document showed
         res["rows"].append({"chop": k, "seconds": time.perf_counter() - started,
-                            "rss_mb": status_mb("VmRSS"), "pieces": pieces})
+                            "rss_mb": status_mb("VmRSS"), "pieces": pieces,
+                            "search_s": search_s, "to_result_s": to_result})
     res["peak_mb"] = status_mb("VmHWM")
 except Exception:
     res["errors"].append(traceback.format_exc())
@@ -109,7 +117,8 @@ def in_process(App, chops):
             source = doc.addObject("Part::Feature", "Bracket")
             source.Shape = Part.read(MODEL)
             job = document.chop_job(source, printer=PRINTER)
-            job.run()
+            steps = []
+            job.run(progress=steps.append)
             chop = job.build(doc)
             pieces = len(document.pieces_of(chop))
             export.export_chop(chop, os.path.join(scratch, f"chop{k}"))
@@ -117,9 +126,11 @@ def in_process(App, chops):
             del job, chop, source, doc
             gc.collect()
             rows.append({"chop": k, "seconds": time.perf_counter() - started,
-                         "rss_mb": status_mb("VmRSS"), "pieces": pieces})
+                         "rss_mb": status_mb("VmRSS"), "pieces": pieces,
+                         "search_s": steps[-1].elapsed_s})
             print(json.dumps(rows[-1]), flush=True)
-    return rows, status_mb("VmHWM")
+    import numpy
+    return rows, status_mb("VmHWM"), numpy.__version__
 
 
 def in_gui(App, chops):
@@ -141,16 +152,22 @@ def in_gui(App, chops):
             result = json.load(f)
     if result["errors"]:
         raise SystemExit("the GUI run failed:\n" + "\n".join(result["errors"]))
-    return result["rows"], result["peak_mb"]
+    return result["rows"], result["peak_mb"], result["numpy"]
 
 
-def summary(rows, peak):
+def summary(rows, peak, numpy_version):
     second = rows[2]["rss_mb"] if len(rows) > 2 else rows[-1]["rss_mb"]
     last = rows[-1]["rss_mb"]
     per_chop = (last - second) / max(len(rows) - 3, 1)
     return (f"resident memory after the 2nd chop {second:.0f} MB, after the last {last:.0f} MB "
             f"({per_chop:+.1f} MB per chop from the 2nd on, {100 * (last / second - 1):+.0f} %); "
-            f"peak {peak:.0f} MB; before the first chop {rows[0]['rss_mb']:.0f} MB")
+            f"peak {peak:.0f} MB; before the first chop {rows[0]['rss_mb']:.0f} MB; search "
+            f"median {median(rows, 'search_s'):.1f} s (numpy {numpy_version})")
+
+
+def median(rows, key):
+    import statistics
+    return statistics.median(r[key] for r in rows[1:])
 
 
 def main():
@@ -171,19 +188,28 @@ def main():
              f"{'.'.join(App.Version()[:3])} and the workbench imported first): "
              f"{summary(*runs['process'])}.",
              "- In the FreeCAD GUI under Xvfb, through the Chop panel (its search in a worker "
-             f"process, not counted here): {summary(*runs['gui'])}.", "",
-             "| chop | pieces | s | resident MB | GUI: pieces | s | resident MB |",
-             "|---|---|---|---|---|---|---|"]
+             f"process, not counted here): {summary(*runs['gui'])}; OK to the result shown, "
+             f"median {median(runs['gui'][0], 'to_result_s'):.1f} s.",
+             f"- The GUI's search against the headless one (the command line's: the same "
+             f"search, forking its workers): median ratio "
+             f"{median(runs['gui'][0], 'search_s') / median(runs['process'][0], 'search_s'):.2f}×."
+             " The seconds are the search's own (its last progress step).", "",
+             "| chop | pieces | search s | s | resident MB | GUI: pieces | search s | OK to "
+             "result s | s | resident MB |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for mine, gui in zip(runs["process"][0], runs["gui"][0]):
-        lines.append(f"| {mine['chop']} | {mine['pieces']} | {mine['seconds']:.1f} | "
-                     f"{mine['rss_mb']:.0f} | {gui['pieces']} | {gui['seconds']:.1f} | "
-                     f"{gui['rss_mb']:.0f} |")
+        lines.append(f"| {mine['chop']} | {mine['pieces']} | {mine.get('search_s', 0):.1f} | "
+                     f"{mine['seconds']:.1f} | {mine['rss_mb']:.0f} | {gui['pieces']} | "
+                     f"{gui.get('search_s', 0):.1f} | {gui.get('to_result_s', 0):.1f} | "
+                     f"{gui['seconds']:.1f} | {gui['rss_mb']:.0f} |")
     os.makedirs(args.out, exist_ok=True)
     with open(os.path.join(args.out, "memory.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
     with open(os.path.join(args.out, "memory.json"), "w") as f:
-        json.dump({"commit": commit, **{name: {"peak_mb": peak, "rows": rows}
-                                        for name, (rows, peak) in runs.items()}}, f, indent=1)
+        json.dump({"commit": commit, **{name: {"peak_mb": peak, "numpy": numpy_version,
+                                               "rows": rows}
+                                        for name, (rows, peak, numpy_version) in runs.items()}},
+                  f, indent=1)
     print("written to", os.path.join(args.out, "memory.md"))
 
 
