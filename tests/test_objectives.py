@@ -605,37 +605,3 @@ def test_section_rings_chain_the_same_in_a_closed_mesh_and_around_a_defect():
             joined = start[shuffle][following] == end[shuffle][order]
             assert joined.sum() >= n - 1
             assert joined.all() or open_chain
-
-
-def test_narrower_than_decides_by_area_only_what_the_erosion_would():
-    """narrower_than skips the erosion where the area proves a disc fits (area > ρ × perimeter
-    + π ρ² × holes): on random polygons, with and without holes, near the threshold too, it
-    answers as the erosion does."""
-    import shapely
-    from shapely.geometry import Point
-    from ChopperWorkbench.core.candidates import narrower_than
-    rng = np.random.default_rng(3)
-    polygons, widths = [], []
-    for _ in range(1500):
-        shape = shapely.make_valid(Polygon(rng.normal(size=(rng.integers(3, 12), 2))
-                                           * rng.uniform(1, 20)).buffer(0))
-        for _ in range(rng.integers(0, 3)):                 # holes
-            shape = shape.difference(Point(rng.normal(size=2) * 5).buffer(rng.uniform(0.1, 3)))
-        if not shape.is_empty:
-            polygons.append(shape)
-            widths.append(rng.uniform(0.5, 8))
-    # strips of known width on both sides of the threshold, an annulus, a plate with holes
-    for width in (2.9, 3.0, 3.1):
-        polygons.append(Polygon([(0, 0), (200, 0), (200, width), (0, width)]))
-        widths.append(3.0)
-    ring = Point(0, 0).buffer(50).difference(Point(0, 0).buffer(47))
-    plate = Polygon([(0, 0), (30, 0), (30, 30), (0, 30)]).difference(
-        shapely.union_all([Point(x, y).buffer(4) for x in (7.5, 22.5) for y in (7.5, 22.5)]))
-    polygons += [ring, ring, plate]
-    widths += [2.9, 3.1, 6.0]
-    eroded = [bool(shapely.buffer(p, -w / 2, quad_segs=4).is_empty)
-              for p, w in zip(polygons, widths)]
-    answered = [bool(narrower_than(p, w)) for p, w in zip(polygons, widths)]
-    assert answered == eroded
-    assert answered[-6:] == [True, True, False, False, True, False]
-    assert 0 < sum(eroded) < len(eroded)

@@ -472,20 +472,8 @@ def section_region(part, normal, offset):
 
 def narrower_than(polygons, width):
     """(k,) whether each polygon (mm) is narrower than ``width`` everywhere: no disc of that
-    diameter fits in it.
-    The buffer that decides it is most of the cost of cutting a thin shell's sections, so a
-    polygon is first tried by area: where every point lies within ρ of the boundary, the area is
-    at most ρ × perimeter + π ρ² × holes (the level curves of the distance to the boundary are
-    no longer than it, but round each hole they grow by 2π t). A larger area has a disc."""
-    polygons = np.asarray(polygons, dtype=object)
-    rho = 0.5 * width
-    result = np.zeros(polygons.shape, bool)
-    plain = shapely.get_type_id(polygons) == 3                  # Polygon: holes known
-    holes = np.where(plain, shapely.get_num_interior_rings(polygons), 0)
-    bound = rho * shapely.length(polygons) + np.pi * rho ** 2 * holes
-    undecided = ~(plain & (shapely.area(polygons) > bound * (1 + 1e-9)))
-    result[undecided] = shapely.is_empty(shapely.buffer(polygons[undecided], -rho, quad_segs=4))
-    return result if result.ndim else bool(result)
+    diameter fits in it."""
+    return shapely.is_empty(shapely.buffer(polygons, -0.5 * width, quad_segs=4))
 
 
 def polygons_of(region):
