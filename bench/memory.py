@@ -191,7 +191,7 @@ def main():
              f"process, not counted here): {summary(*runs['gui'])}; OK to the result shown, "
              f"median {median(runs['gui'][0], 'to_result_s'):.1f} s.",
              f"- The GUI's search against the headless one (the command line's: the same "
-             f"search, forking its workers): median ratio "
+             f"search, forking its workers): the ratio of their medians "
              f"{median(runs['gui'][0], 'search_s') / median(runs['process'][0], 'search_s'):.2f}×."
              " The seconds are the search's own (its last progress step).", "",
              "| chop | pieces | search s | s | resident MB | GUI: pieces | search s | OK to "
