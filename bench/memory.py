@@ -2,18 +2,20 @@
 bracket (1) in one Python process through the document API the GUI uses (cad.document.chop_job
 → run → build, then the export the GUI's Export writes), and (2) in the FreeCAD GUI itself,
 under Xvfb, as a user makes them: the Chop panel's OK (the search runs in its worker process),
-OK on the result, the export, the document closed. Each in a new document closed after it; the
-process's resident memory (VmRSS) after each, and its peak (VmHWM). A leak shows as a rise chop
-after chop. Each chop's search time too, both ways: the GUI's worker against the headless
-search (the command line's), the ratio README quotes. Writes bench/memory.md and memory.json
-stamped with the commit measured.
+OK on the result, the export, the document closed. Each in a new document closed after it;
+the process's resident memory (VmRSS) after each, and its peak (VmHWM). A leak shows as a rise
+chop after chop. Each chop's search time too, both ways: the GUI's worker against the headless
+search (the command line's), the ratio README quotes; then, in the GUI, searches cancelled
+(Cancel latency). Writes bench/memory.md and memory.json stamped with the commit measured.
 
 Usage: python bench/memory.py [--out DIR] [--chops N]"""
 
 import argparse
 import gc
 import json
+import math
 import os
+import statistics
 import sys
 import tempfile
 import time
@@ -23,6 +25,7 @@ from bench.run import ROOT, measured_commit  # noqa: E402
 
 MODEL = os.path.join(ROOT, "samples", "shelf_bracket.step")
 PRINTER = (200.0, 200.0, 200.0)
+CANCELS = 5           # GUI searches cancelled after their first step, after the chops
 
 # The same chops in FreeCAD's GUI: the panel as a user drives it. $MEMORY_OUT gets the rows.
 GUI_SCRIPT = r'''
@@ -36,6 +39,19 @@ def status_mb(field):
         for line in f:
             if line.startswith(field + ":"):
                 return int(line.split()[1]) / 1024.0
+
+def live_in_group(group):
+    """Whether a process of the group still runs (a killed one is a zombie until its parent,
+    init for the worker's own workers, reaps it: it has ended)."""
+    for entry in os.listdir("/proc"):
+        try:
+            with open("/proc/%s/stat" % entry) as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if int(fields[2]) == group and fields[0] != "Z":
+            return True
+    return False
 
 def pump_until(condition, seconds):
     end = time.perf_counter() + seconds
@@ -87,6 +103,32 @@ try:
                             "rss_mb": status_mb("VmRSS"), "pieces": pieces,
                             "search_s": search_s, "to_result_s": to_result})
     res["peak_mb"] = status_mb("VmHWM")
+    # Cancel during the search (once its first step is in): until the panel is closed, and
+    # until the worker's process group (it and its own workers) is gone.
+    res["cancels"] = []
+    for k in range(int(os.environ["MEMORY_CANCELS"])):
+        doc = App.newDocument("Cancel%d" % k)
+        source = doc.addObject("Part::Feature", "Bracket")
+        source.Shape = Part.read(os.environ["MEMORY_MODEL"])
+        doc.recompute()
+        Gui.Selection.clearSelection()
+        Gui.Selection.addSelection(source)
+        Gui.runCommand("Chopper_Chop")
+        panel = task_panel.ACTIVE[0]
+        panel.preset.setCurrentIndex(panel.preset.count() - 1)
+        for box, v in zip(panel.size, printer):
+            box.setValue(v)
+        panel.accept()
+        if not pump_until(lambda: panel.progress is not None, 300):
+            raise RuntimeError("cancel %d: no search step in 300 s" % k)
+        group = panel.job.worker.pid
+        started = time.perf_counter()
+        panel.reject()
+        closed = time.perf_counter() - started
+        gone = pump_until(lambda: not live_in_group(group), 5.0)
+        res["cancels"].append({"closed_s": closed, "panel_open": bool(task_panel.ACTIVE),
+                               "gone_s": time.perf_counter() - started if gone else None})
+        App.closeDocument(doc.Name)
 except Exception:
     res["errors"].append(traceback.format_exc())
 finally:
@@ -145,6 +187,7 @@ def in_gui(App, chops):
         _, output, _ = freecad_gui.run(
             GUI_SCRIPT, work, args=["-M", ROOT], packages=packages, timeout=600 * chops,
             env={"MEMORY_OUT": out, "MEMORY_CHOPS": str(chops), "MEMORY_MODEL": MODEL,
+                 "MEMORY_CANCELS": str(CANCELS),
                  "MEMORY_PRINTER": json.dumps(PRINTER)})
         if not os.path.exists(out):
             raise SystemExit("the GUI run wrote no result; FreeCAD said:\n" + output[-3000:])
@@ -152,7 +195,7 @@ def in_gui(App, chops):
             result = json.load(f)
     if result["errors"]:
         raise SystemExit("the GUI run failed:\n" + "\n".join(result["errors"]))
-    return result["rows"], result["peak_mb"], result["numpy"]
+    return (result["rows"], result["peak_mb"], result["numpy"]), result["cancels"]
 
 
 def summary(rows, peak, numpy_version):
@@ -166,7 +209,6 @@ def summary(rows, peak, numpy_version):
 
 
 def median(rows, key):
-    import statistics
     return statistics.median(r[key] for r in rows[1:])
 
 
@@ -177,7 +219,9 @@ def main():
     args = parser.parse_args()
     from ChopperWorkbench.cad.freecad import ensure_freecad
     App = ensure_freecad()
-    runs = {"process": in_process(App, args.chops), "gui": in_gui(App, args.chops)}
+    process = in_process(App, args.chops)
+    gui, cancels = in_gui(App, args.chops)
+    runs = {"process": process, "gui": gui}
     commit = measured_commit()
     lines = [f"Measured at commit {commit} by `make bench-memory`: {args.chops} chops of "
              f"samples/shelf_bracket.step ({'x'.join(f'{v:g}' for v in PRINTER)} mm printer, "
@@ -193,7 +237,13 @@ def main():
              f"- The GUI's search against the headless one (the command line's: the same "
              f"search, forking its workers): the ratio of their medians "
              f"{median(runs['gui'][0], 'search_s') / median(runs['process'][0], 'search_s'):.2f}×."
-             " The seconds are the search's own (its last progress step).", "",
+             " The seconds are the search's own (its last progress step).",
+             f"- Cancel during the GUI's search ({len(cancels)} times, once its first step was "
+             "in): the panel closed in a median "
+             f"{statistics.median(c['closed_s'] for c in cancels):.3f} s (at most "
+             f"{max(c['closed_s'] for c in cancels):.3f} s), every process of the worker and "
+             "its own workers ended (a zombie or gone) in at most "
+             f"{max(c['gone_s'] or math.inf for c in cancels):.3f} s.", "",
              "| chop | pieces | search s | s | resident MB | GUI: pieces | search s | OK to "
              "result s | s | resident MB |",
              "|---|---|---|---|---|---|---|---|---|---|"]
@@ -206,9 +256,9 @@ def main():
     with open(os.path.join(args.out, "memory.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
     with open(os.path.join(args.out, "memory.json"), "w") as f:
-        json.dump({"commit": commit, **{name: {"peak_mb": peak, "numpy": numpy_version,
-                                               "rows": rows}
-                                        for name, (rows, peak, numpy_version) in runs.items()}},
+        json.dump({"commit": commit, "cancels": cancels,
+                   **{name: {"peak_mb": peak, "numpy": numpy_version, "rows": rows}
+                      for name, (rows, peak, numpy_version) in runs.items()}},
                   f, indent=1)
     print("written to", os.path.join(args.out, "memory.md"))
 
