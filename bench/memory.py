@@ -175,6 +175,37 @@ def in_process(App, chops):
     return rows, status_mb("VmHWM"), numpy.__version__
 
 
+def searches(App, count):
+    """Search seconds of ``count`` searches through the document API in this process."""
+    import Part
+    from ChopperWorkbench.cad import document
+    seconds = []
+    for k in range(count):
+        doc = App.newDocument(f"Search{k}")
+        source = doc.addObject("Part::Feature", "Bracket")
+        source.Shape = Part.read(MODEL)
+        steps = []
+        document.chop_job(source, printer=PRINTER).search(progress=steps.append)
+        App.closeDocument(doc.Name)
+        seconds.append(steps[-1].elapsed_s)
+    return seconds
+
+
+def with_freecads_numpy(count):
+    """(search seconds, numpy version) of ``count`` headless searches run as the GUI's worker
+    runs: by the system's Python of this version, FreeCAD's modules and numpy first, this venv's
+    packages after them (where FreeCAD puts AdditionalPythonPackages)."""
+    import shutil
+    import subprocess
+    import sysconfig
+    python = shutil.which("python%d.%d" % sys.version_info[:2], path="/usr/local/bin:/usr/bin")
+    run = subprocess.run([python, os.path.abspath(__file__), "--searches", str(count),
+                          "--after-path", sysconfig.get_paths()["purelib"]],
+                         capture_output=True, text=True, check=True)
+    result = json.loads(run.stdout.strip().splitlines()[-1])
+    return result["search_s"], result["numpy"]
+
+
 def in_gui(App, chops):
     """(rows, peak MB) of ``chops`` chops through the Chop panel in FreeCAD's GUI (Xvfb), with
     this Python's packages where the install hint puts them."""
@@ -216,11 +247,20 @@ def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--out", default=os.path.join(ROOT, "bench"))
     parser.add_argument("--chops", type=int, default=10)
+    parser.add_argument("--searches", type=int, help=argparse.SUPPRESS)    # with_freecads_numpy
+    parser.add_argument("--after-path", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.after_path:
+        sys.path.append(args.after_path)
     from ChopperWorkbench.cad.freecad import ensure_freecad
     App = ensure_freecad()
+    if args.searches:
+        import numpy
+        print(json.dumps({"search_s": searches(App, args.searches), "numpy": numpy.__version__}))
+        return
     process = in_process(App, args.chops)
     gui, cancels = in_gui(App, args.chops)
+    same_numpy, same_version = with_freecads_numpy(args.chops)
     runs = {"process": process, "gui": gui}
     commit = measured_commit()
     lines = [f"Measured at commit {commit} by `make bench-memory`: {args.chops} chops of "
@@ -238,6 +278,12 @@ def main():
              f"search, forking its workers): the ratio of their medians "
              f"{median(runs['gui'][0], 'search_s') / median(runs['process'][0], 'search_s'):.2f}×."
              " The seconds are the search's own (its last progress step).",
+             f"- The headless search run as the GUI's worker runs (the system's Python, "
+             f"FreeCAD's numpy {same_version} first; {len(same_numpy)} searches): median "
+             f"{statistics.median(same_numpy):.1f} s; the GUI's search against it "
+             f"{median(runs['gui'][0], 'search_s') / statistics.median(same_numpy):.2f}×, "
+             f"numpy {same_version} against {process[2]} "
+             f"{statistics.median(same_numpy) / median(runs['process'][0], 'search_s'):.2f}×.",
              f"- Cancel during the GUI's search ({len(cancels)} times, once its first step was "
              "in): the panel closed in a median "
              f"{statistics.median(c['closed_s'] for c in cancels):.3f} s (at most "
@@ -257,6 +303,7 @@ def main():
         f.write("\n".join(lines) + "\n")
     with open(os.path.join(args.out, "memory.json"), "w") as f:
         json.dump({"commit": commit, "cancels": cancels,
+                   "freecads_numpy": {"numpy": same_version, "search_s": same_numpy},
                    **{name: {"peak_mb": peak, "numpy": numpy_version, "rows": rows}
                       for name, (rows, peak, numpy_version) in runs.items()}},
                   f, indent=1)
