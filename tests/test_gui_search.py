@@ -392,7 +392,7 @@ def test_preview_during_the_search_and_cancel_within_a_second(gui):
     assert gui["objects_during_search"] == gui["objects_before_cancel"]
     assert gui["undo_during_search"] == gui["undo_before_cancel"]
     print("Cancel returned in %.3f s" % gui["cancel_s"])
-    assert gui["cancel_s"] <= 1.5
+    assert gui["cancel_s"] <= 1.0      # the bound (bench/memory.md: ~0.05 s, quiet)
     # the worker and its pool (2 cores here) were running, and are gone
     assert gui["worker_pid"] and gui["group_during_search"] >= 2
     assert gui["worker_alive_after_cancel"] == []
