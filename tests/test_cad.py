@@ -201,6 +201,46 @@ def test_flat_mesh_without_volume_is_refused(tmp_path, App):
         inputs.load(path)
 
 
+def test_a_cut_a_hair_off_parallel_to_a_cones_axis_is_made_parallel(doc, App):
+    """Fuzz example 90: a frustum turned 50° (its Placement rounded through a quaternion in the
+    document), a plan whose second cut is 1.3e-8 rad off parallel to the cone's axis (the
+    search's normals come from the tessellation's boxes). OCC's plane/cone intersection missed
+    the hyperbola and Piece 1 came out empty ("the cut planes leave nothing of this piece").
+    The cut planes are made exactly parallel or perpendicular to face axes within SNAP_RAD."""
+    import Part
+    from ChopperWorkbench.cad import document, export, features, shapes
+    frustum = Part.makeCone(217.7, 174.2, 194.9)
+    frustum.rotate(App.Vector(0, 0, 0), App.Vector(1, -1, -3), 50.0)
+    source = doc.addObject("Part::Feature", "Frustum")
+    source.Shape = frustum
+    doc.recompute()
+    cuts = [((0.8220338311259408, -0.1807218317868878, 0.54), 72.17266077794059, 0),
+            ((0.10029293260992175, 0.9794271923316366, 0.17511054391403474),
+             -71.12284102142405, 1)]
+    plan = Plan(cuts=[Cut(part, n, d, 2 * k + 1, 2 * k + 2)
+                      for k, (n, d, part) in enumerate(cuts)], leaves=[2, 3, 4])
+    chop = document.build(doc, source, plan, SearchSettings(printer=(285.0, 272.0, 147.0)))
+    pieces = document.pieces_of(chop)
+    assert len(pieces) == 3 and all(p.Shape.Volume > 1e6 for p in pieces)
+    assert sum(p.Shape.Volume for p in pieces) == pytest.approx(   # OCC integrates cones
+        export.expected_volume(chop), rel=export.VOLUME_RTOL)           # to about 3e-5
+    axis = frustum.Faces[0].Surface.Axis
+    normal, _ = features.CutPlane.plane(document.planes_of(chop)[1])
+    assert abs(np.dot(normal, (axis.x, axis.y, axis.z))) < 1e-12
+    # the snap: exactly parallel, exactly perpendicular, or left alone; about the pivot
+    axes = np.eye(3)
+    tilted = np.array([1.0, 3e-7, 0.0])
+    n, d = shapes.snapped_plane(tilted, 50.0, axes, (0, 0, 0))
+    assert n.tolist() == [1.0, 0.0, 0.0] and d == pytest.approx(50.0, abs=1e-9)
+    n, d = shapes.snapped_plane((0.6, 0.8, 2e-7), 10.0, axes, (0, 0, 0))
+    assert n[2] == 0.0 and np.linalg.norm(n) == pytest.approx(1.0, abs=1e-15)
+    n, _ = shapes.snapped_plane((0.6, 0.8, 2e-5), 10.0, axes, (0, 0, 0))
+    assert n[2] > 1e-5
+    far = np.array([0.0, 0.0, 10_000_000.0])                     # 10 km up: turned about it
+    n, d = shapes.snapped_plane((1.0, 3e-7, 0.0), 50.0, axes, far)
+    assert d == pytest.approx(50.0, abs=1e-6)
+
+
 def test_a_solid_far_from_the_origin_is_cut_right(doc, App):
     """Regression: the half-spaces were seeded by a plane face centred at the origin, which did
     not cover a part lying a diagonal away (corpus fandisk.obj lost a piece)."""

@@ -256,6 +256,55 @@ def solid_from_mesh(mesh):
     return shape
 
 
+# Cut normals within this angle (rad) of a face's axis are made exactly parallel or
+# perpendicular to it: OCC's analytic plane/cone intersection misses the curve for planes
+# between ~1e-10 and ~3e-8 rad off parallel to the cone's axis (fuzz example 90, a turned
+# frustum: a piece came out empty), and the search's normals, from the tessellation's boxes, are
+# off the CAD axes by about that much. Within 1e-6 rad the plane moves at most 1 µm per metre.
+SNAP_RAD = 1e-6
+
+
+def face_axes(shape):
+    """(k, 3) unit directions the solid's analytic faces are built on: the normals of its
+    planes and the axes of its cylinders, cones and tori (one of each, either sign)."""
+    found = []
+    for face in shape.Faces:
+        surface = face.Surface
+        if type(surface).__name__ in ("Plane", "Cylinder", "Cone", "Toroid"):
+            axis = surface.Axis
+            d = np.array([axis.x, axis.y, axis.z], float)
+            d /= np.linalg.norm(d)
+            if not any(abs(d @ e) > 1 - 1e-15 for e in found):
+                found.append(d)
+    return np.array(found).reshape(-1, 3)
+
+
+def snapped_plane(normal, offset, axes, pivot):
+    """The plane n·x = offset with n made exactly parallel to an axis it is within SNAP_RAD of,
+    or else exactly perpendicular to those it is within SNAP_RAD of being perpendicular to,
+    turned about the point of the plane nearest ``pivot`` (the model's centre: about the
+    origin, a model far from it would move). Returns (normal (3,), offset)."""
+    n = np.asarray(normal, float) / np.linalg.norm(normal)
+    pivot = np.asarray(pivot, float)
+    point = pivot - (n @ pivot - offset) * n
+    dots = axes @ n if len(axes) else np.empty(0)
+    parallel = np.flatnonzero(np.abs(dots) >= np.cos(SNAP_RAD))
+    if len(parallel):
+        snapped = np.sign(dots[parallel[0]]) * axes[parallel[0]]
+    else:
+        snapped = n.copy()
+        basis = []
+        for d in axes[np.abs(dots) <= np.sin(SNAP_RAD)]:      # Gram-Schmidt of the close ones
+            for b in basis:
+                d = d - (d @ b) * b
+            if np.linalg.norm(d) > 1e-9:
+                basis.append(d / np.linalg.norm(d))
+        for b in basis:
+            snapped -= (snapped @ b) * b
+        snapped /= np.linalg.norm(snapped)
+    return snapped, float(snapped @ point)
+
+
 def halfspace(normal, offset, side, around):
     """The half-space side·(n·x − offset) ≥ 0 as an OCC solid. OCC builds it from a finite plane
     face, which must cover the shape being cut: the face is centred on the projection of the
