@@ -269,6 +269,7 @@ def main(argv=None):
 
     for stop in (signal.SIGINT, signal.SIGTERM):     # SIGTERM ends the run as Ctrl-C does
         signal.signal(stop, _stop)
+    code = versions()[1]      # the code this run tests, as it was when the run started
     if args.jobs > 1 and not args.shard and not args.replay:
         run_shards(args, argv)
     else:
@@ -282,7 +283,7 @@ def main(argv=None):
              shard=args.shard or (0, 1), minutes=args.minutes, rerun_failed=args.rerun_failed)
         if args.shard:
             return 0
-    text, counts = report(read_log(args.log, args.seed, versions()[1]), args.seed,
+    text, counts = report(read_log(args.log, args.seed, code), args.seed,
                           args.examples, args.max_theta)
     with open(args.out, "w") as out:
         out.write(text + "\n")
