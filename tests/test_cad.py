@@ -206,7 +206,7 @@ def test_a_cut_a_hair_off_parallel_to_a_cones_axis_is_made_parallel(doc, App):
     document), a plan whose second cut is 1.3e-8 rad off parallel to the cone's axis (the
     search's normals come from the tessellation's boxes). OCC's plane/cone intersection missed
     the hyperbola and Piece 1 came out empty ("the cut planes leave nothing of this piece").
-    The cut planes are made exactly parallel or perpendicular to face axes within SNAP_RAD."""
+    The cut planes are made exactly parallel or perpendicular to face axes near them."""
     import Part
     from ChopperWorkbench.cad import document, export, features, shapes
     frustum = Part.makeCone(217.7, 174.2, 194.9)
@@ -228,17 +228,54 @@ def test_a_cut_a_hair_off_parallel_to_a_cones_axis_is_made_parallel(doc, App):
     normal, _ = features.CutPlane.plane(document.planes_of(chop)[1])
     assert abs(np.dot(normal, (axis.x, axis.y, axis.z))) < 1e-12
     # the snap: exactly parallel, exactly perpendicular, or left alone; about the pivot
-    axes = np.eye(3)
+    axes, limit = np.eye(3), shapes.SNAP_RAD
     tilted = np.array([1.0, 3e-7, 0.0])
-    n, d = shapes.snapped_plane(tilted, 50.0, axes, (0, 0, 0))
+    n, d = shapes.snapped_plane(tilted, 50.0, axes, limit, (0, 0, 0))
     assert n.tolist() == [1.0, 0.0, 0.0] and d == pytest.approx(50.0, abs=1e-9)
-    n, d = shapes.snapped_plane((0.6, 0.8, 2e-7), 10.0, axes, (0, 0, 0))
+    n, d = shapes.snapped_plane((0.6, 0.8, 2e-7), 10.0, axes, limit, (0, 0, 0))
     assert n[2] == 0.0 and np.linalg.norm(n) == pytest.approx(1.0, abs=1e-15)
-    n, _ = shapes.snapped_plane((0.6, 0.8, 2e-5), 10.0, axes, (0, 0, 0))
+    n, _ = shapes.snapped_plane((0.6, 0.8, 2e-5), 10.0, axes, limit, (0, 0, 0))
     assert n[2] > 1e-5
+    n, _ = shapes.snapped_plane((0.6, 0.8, 2e-5), 10.0, axes, [limit, limit, 1e-4], (0, 0, 0))
+    assert n[2] == 0.0                                           # each axis its own limit
     far = np.array([0.0, 0.0, 10_000_000.0])                     # 10 km up: turned about it
-    n, d = shapes.snapped_plane((1.0, 3e-7, 0.0), 50.0, axes, far)
+    n, d = shapes.snapped_plane((1.0, 3e-7, 0.0), 50.0, axes, limit, far)
     assert d == pytest.approx(50.0, abs=1e-6)
+
+
+def test_a_cut_a_hair_off_parallel_to_a_cylinders_axis_is_made_parallel(doc, App):
+    """Fuzz example 174: a spherical shell 1.3 mm thick with a hole along z (its cylindrical
+    face a band 1.5 mm high, R 61.2), a plan whose third cut is 3.1e-5 rad off parallel to the
+    hole's axis. OCC's plane/cylinder intersection, an ellipse of semi-major axis ~2e6 mm, lost
+    the band's two lines: one side of the cut kept everything, the other nothing. The axes of
+    curved faces snap within the search's chord error over the diagonal (here 2e-4 rad); the
+    planar cuts 1.6e-3 rad off stay as they are."""
+    import Part
+    from ChopperWorkbench.cad import document, export, features, shapes
+    shell = Part.makeSphere(122.5).cut(Part.makeSphere(121.2)).cut(Part.makeCylinder(61.2, 127.5))
+    source = doc.addObject("Part::Feature", "Shell")
+    source.Shape = shell
+    doc.recompute()
+    cuts = [((0.001304708380838129, -0.0009334372884378176, -0.9999987132146069),
+             91.42117896736944, 0),
+            ((0.8017179362029471, -0.5977004083918638, 0.0016039260228373937),
+             -72.99546083133974, 1),
+            ((-0.5977011364440757, -0.8017189972197344, -3.147131559598594e-05),
+             10.258900418456477, 4)]
+    plan = Plan(cuts=[Cut(part, n, d, 2 * k + 1, 2 * k + 2)
+                      for k, (n, d, part) in enumerate(cuts)], leaves=[2, 3, 5, 6])
+    chop = document.build(doc, source, plan, SearchSettings(printer=(198.0, 133.0, 98.0)))
+    pieces = document.pieces_of(chop)
+    assert len(pieces) == 4 and all(p.Shape.Volume > 1e4 for p in pieces)
+    assert sum(p.Shape.Volume for p in pieces) == pytest.approx(
+        export.expected_volume(chop), rel=export.VOLUME_RTOL)
+    normals = [features.CutPlane.plane(p)[0] for p in document.planes_of(chop)]
+    assert abs(normals[2][2]) < 1e-12                     # snapped (2e-16: the Placement)
+    np.testing.assert_allclose(normals[:2], [c[0] for c in cuts[:2]], atol=1e-12)   # left alone
+    axes, limits = shapes.snap_axes(shell)
+    z = np.flatnonzero(np.abs(axes[:, 2]) > 1 - 1e-12)
+    assert len(z) == 1 and limits[z[0]] == pytest.approx(
+        shapes.search_deflection(shell) / shell.BoundBox.DiagonalLength)
 
 
 def test_a_solid_far_from_the_origin_is_cut_right(doc, App):

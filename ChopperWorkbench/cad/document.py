@@ -187,14 +187,14 @@ def build(doc, source_obj, plan, settings, avoid=(), prefer=(), layout=None, joi
         box = source_obj.Mesh.BoundBox if is_mesh else shown.BoundBox
         size = 1.2 * box.DiagonalLength
         prefix = _label_prefix(doc, chop, len(plan.cuts), len(plan.leaves))
-        axes = np.empty((0, 3)) if is_mesh else shapes.face_axes(shown)
+        axes, limits = (np.empty((0, 3)), np.empty(0)) if is_mesh else shapes.snap_axes(shown)
         centre = (box.Center.x, box.Center.y, box.Center.z)
         planes = []
         for k, cut in enumerate(plan.cuts):
             plane = _add(doc, added, "Part::FeaturePython", "CutPlane", features.CutPlane)
             plane.Label = f"{prefix}Cut {k + 1}"
             plane.Chop, plane.Splits, plane.Size = chop, cut.part, size
-            normal, offset = shapes.snapped_plane(cut.normal, cut.offset, axes, centre)
+            normal, offset = shapes.snapped_plane(cut.normal, cut.offset, axes, limits, centre)
             n = App.Vector(*normal)
             plane.Placement = App.Placement(n * offset, App.Rotation(features.Z, n))
             planes.append(plane)

@@ -256,45 +256,63 @@ def solid_from_mesh(mesh):
     return shape
 
 
-# Cut normals within this angle (rad) of a face's axis are made exactly parallel or
-# perpendicular to it: OCC's analytic plane/cone intersection misses the curve for planes
-# between ~1e-10 and ~3e-8 rad off parallel to the cone's axis (fuzz example 90, a turned
-# frustum: a piece came out empty), and the search's normals, from the tessellation's boxes, are
-# off the CAD axes by about that much. Within 1e-6 rad the plane moves at most 1 µm per metre.
+# Cut normals near a face's axis are made exactly parallel or perpendicular to it: OCC's
+# analytic plane/quadric intersections lose the curve for planes a hair off those directions,
+# and the search's normals, from the tessellation's boxes, are off the CAD axes by 1e-8 to 1e-3
+# rad. Measured (swept by hand on OCC 7.6): a cone's hyperbola is lost for planes ~1e-10 to
+# ~3e-8 rad off parallel to its axis (fuzz example 90, a turned frustum); a cylinder's two lines
+# from ~1.6e-5 rad (below that OCC takes the plane as parallel) up to where the ellipse's
+# semi-major axis R/angle falls under ~1e6 × the face's height (fuzz example 174, a 1.3 mm
+# spherical shell with a hole: R 61.2 mm, a 1.5 mm band, lost at 1.6e-5 to 4e-5 rad; R 400 mm at
+# up to 2.5e-4). Plane normals snap within SNAP_RAD, which moves a plane at most 1 µm per metre
+# (a model without curved faces is searched with no margin); the axes of curved faces within
+# the search's chord error over the model's diagonal: the plane then moves no point of the
+# model further than the tessellation the search chopped may lie from the solid, which the
+# search's printer margin already allows for (the connectors are placed on the plane as moved
+# and checked on the B-rep).
 SNAP_RAD = 1e-6
 
 
-def face_axes(shape):
-    """(k, 3) unit directions the solid's analytic faces are built on: the normals of its
-    planes and the axes of its cylinders, cones and tori (one of each, either sign)."""
-    found = []
+def snap_axes(shape):
+    """The directions cut normals are snapped to, and how near (rad) they must be: ((k, 3)
+    unit directions, (k,) angles) — the normals of the solid's planes (SNAP_RAD) and the axes
+    of its cylinders, cones and tori (the search's chord error / the diagonal, at least
+    SNAP_RAD), one of each, either sign."""
+    curved_rad = max(SNAP_RAD, search_deflection(shape) / max(shape.BoundBox.DiagonalLength, 1e-9))
+    found, limits = [], []
     for face in shape.Faces:
-        surface = face.Surface
-        if type(surface).__name__ in ("Plane", "Cylinder", "Cone", "Toroid"):
-            axis = surface.Axis
+        kind = type(face.Surface).__name__
+        if kind in ("Plane", "Cylinder", "Cone", "Toroid"):
+            axis = face.Surface.Axis
             d = np.array([axis.x, axis.y, axis.z], float)
             d /= np.linalg.norm(d)
-            if not any(abs(d @ e) > 1 - 1e-15 for e in found):
+            limit = SNAP_RAD if kind == "Plane" else curved_rad
+            same = [k for k, e in enumerate(found) if abs(d @ e) > 1 - 1e-15]
+            if same:
+                limits[same[0]] = max(limits[same[0]], limit)
+            else:
                 found.append(d)
-    return np.array(found).reshape(-1, 3)
+                limits.append(limit)
+    return np.array(found).reshape(-1, 3), np.array(limits, float)
 
 
-def snapped_plane(normal, offset, axes, pivot):
-    """The plane n·x = offset with n made exactly parallel to an axis it is within SNAP_RAD of,
-    or else exactly perpendicular to those it is within SNAP_RAD of being perpendicular to,
-    turned about the point of the plane nearest ``pivot`` (the model's centre: about the
-    origin, a model far from it would move). Returns (normal (3,), offset)."""
+def snapped_plane(normal, offset, axes, limits, pivot):
+    """The plane n·x = offset with n made exactly parallel to an axis it is within that axis's
+    limit (rad) of, or else exactly perpendicular to those it is within their limits of being
+    perpendicular to, turned about the point of the plane nearest ``pivot`` (the model's centre:
+    about the origin, a model far from it would move). Returns (normal (3,), offset)."""
     n = np.asarray(normal, float) / np.linalg.norm(normal)
     pivot = np.asarray(pivot, float)
+    limits = np.broadcast_to(np.asarray(limits, float), (len(axes),))
     point = pivot - (n @ pivot - offset) * n
     dots = axes @ n if len(axes) else np.empty(0)
-    parallel = np.flatnonzero(np.abs(dots) >= np.cos(SNAP_RAD))
+    parallel = np.flatnonzero(np.abs(dots) >= np.cos(limits))
     if len(parallel):
         snapped = np.sign(dots[parallel[0]]) * axes[parallel[0]]
     else:
         snapped = n.copy()
         basis = []
-        for d in axes[np.abs(dots) <= np.sin(SNAP_RAD)]:      # Gram-Schmidt of the close ones
+        for d in axes[np.abs(dots) <= np.sin(limits)]:      # Gram-Schmidt of the close ones
             for b in basis:
                 d = d - (d @ b) * b
             if np.linalg.norm(d) > 1e-9:
