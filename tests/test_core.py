@@ -106,6 +106,31 @@ def test_a_bar_just_under_two_printer_lengths_chops_in_two():
     assert len(plan.leaves) == 2
 
 
+def test_offsets_of_a_part_made_to_a_whole_number_of_printer_sizes():
+    """600 mm on a 300 mm printer (and 599.5, 900): a plane FIT_SPARE short of a size from one
+    end leaves more than the rest can take from the other; the middle of the window that can
+    (at most a size on one side, the rest on the other) is tried: the even split for two."""
+    for span, size, side in ((600.0, 300.0, 300.0), (599.5, 300.0, 299.75),
+                             (900.0, 300.0, 300.0), (899.9, 300.0, 299.95)):
+        d = candidate_offsets(np.array([0.0, span]), 40.0, (size, size, size))
+        pieces = int(np.ceil(span / size - 1e-9))
+        assert np.isclose(d, side).any() and np.isclose(d, span - side).any()
+        assert span - side <= (pieces - 1) * size + 1e-9 and side <= size
+    # away from whole numbers of sizes nothing changes: 395 on 200 (the test above)
+    d = candidate_offsets(np.array([0.0, 395.0]), 5.0, (200.0, 200.0, 150.0))
+    assert len(d) == len(offsets_along(np.array([0.0, 395.0]), 5.0)) + 6
+
+
+def test_a_box_made_to_two_printer_lengths_chops_in_two_per_length():
+    """Fuzz example 216: 141 × 600 × 376.3 mm on a 297 × 300 × 242 mm printer is four pieces of
+    141 × 300 × 188.15 (600 exactly two of the 300 mm side). With only the planes FIT_SPARE short
+    of a size the search cut corners off (one step at a time, 25 pieces and counting)."""
+    box = closed(trimesh.creation.box((141, 600, 376.3)))
+    plan = search(box, SearchSettings(printer=(297, 300, 242), beam_width=1, plane_spacing=40,
+                                      weights=BASIC))
+    assert len(plan.leaves) == 4
+
+
 def test_a_part_that_fits_needs_no_cut():
     plan = search(closed(trimesh.creation.box((50, 60, 70))), SearchSettings(printer=(100, 100, 100),
                                                                           weights=BASIC))

@@ -104,14 +104,24 @@ def candidate_offsets(heights, spacing, sizes):
     """The offsets tried along a normal: every ``spacing`` mm (offsets_along), and the planes
     that leave a whole number of printer ``sizes`` (mm), less FIT_SPARE, on either side. On the
     grid alone, a part 395 mm long on a 200 mm printer has no cut into two pieces that fit: it
-    needs one in a window 4.8 mm wide, and the search shaved it piece by piece instead."""
+    needs one in a window 4.8 mm wide, and the search shaved it piece by piece instead.
+    A part within FIT_SPARE per piece of a whole number of sizes (made to two beds: 600 mm on
+    a 300 mm printer) leaves too much beyond such a plane; there the plane tried is the middle
+    of the window that leaves at most a size on one side and the rest on the other (the even
+    split, for two). Without it the search cut corners off, and a 141 × 600 × 376 mm box on a
+    297 × 300 × 242 mm printer came out in 25 pieces, not 4."""
     uniform = offsets_along(heights, spacing)
     low, high = float(heights.min()), float(heights.max())
+    span = high - low
     fitting = [uniform]
     for size in np.unique(np.asarray(sizes, float)):
         reach = size * (1.0 - FIT_SPARE)
-        whole = reach * np.arange(1, int((high - low) // reach) + 1)
+        whole = reach * np.arange(1, int(span // reach) + 1)
         fitting += [low + whole, high - whole]
+        pieces = int(np.ceil(span / size - 1e-9))
+        if pieces >= 2 and span > pieces * reach:
+            side = 0.5 * (span - (pieces - 2) * size)   # window: [span − (pieces − 1) size, size]
+            fitting.append(np.array([low + side, high - side]))
     offsets = np.sort(np.concatenate(fitting))
     offsets = offsets[(offsets > low) & (offsets < high)]
     if not len(offsets):
