@@ -368,6 +368,47 @@ def test_a_sphere_patch_cut_by_planes_is_measured_by_its_real_extent(App):
     assert np.all(high - low <= true + 0.6)           # and a tight one (2 × 0.25 mm chord)
 
 
+def test_a_sphere_patch_is_tessellated_within_its_chord_error(App):
+    """Fuzz example 268: OCC's mesher made the sphere patch of a ball united with a cylinder in
+    21 mm triangles up to 1.3 mm off the sphere, at the 0.135 mm asked and at 0.05 alike (it
+    followed only its angular deflection); the search took its mesh as within 0.135 mm of the
+    solid and a piece came out 0.13 mm over the printer. Tessellations are refined by angle
+    until their analytic faces are within shapes.OVERSHOOT × the deflection, and say how far
+    off they are (chord_error); the box of the turned solid (the pieces' fit) bounds it. Measured here apart from the product: the sphere's distance of the
+    triangles' points, and the union's extents from its two convex bodies' support functions."""
+    import FreeCAD
+    import Part
+    from ChopperWorkbench.cad import shapes
+    centre, radius = np.array([-100.6, 137.1, 35.9]), 162.2
+    cyl_radius, cyl_height = 154.3, 168.5                    # its base at the origin, along +y
+    shape = Part.makeCylinder(cyl_radius, cyl_height, FreeCAD.Vector(), FreeCAD.Vector(0, 1, 0)) \
+        .fuse(Part.makeSphere(radius, FreeCAD.Vector(*centre)))
+    deflection = shapes.search_deflection(shape)
+    vertices, faces, face_of = shapes.tessellate_faces(shape, deflection)
+    sphere = [k for k, f in enumerate(shape.Faces) if type(f.Surface).__name__ == "Sphere"]
+    corners = vertices[faces[np.isin(face_of, sphere)]]
+    points = np.concatenate([corners.mean(axis=1), 0.5 * (corners + np.roll(corners, 1, 1))
+                             .reshape(-1, 3)])
+    off = np.abs(np.linalg.norm(points - centre, axis=1) - radius)
+    error = shapes.chord_error(shape, deflection)
+    assert off.max() <= error * (1 + 1e-6)                    # 1.40 mm, said 0.127 before
+    assert deflection <= error <= shapes.OVERSHOOT * deflection
+
+    def support(direction):                # the union's farthest reach along a unit direction
+        along = direction[1]
+        cylinder = max(0.0, cyl_height * along) + cyl_radius * np.sqrt(max(0.0, 1 - along ** 2))
+        return max(cylinder, centre @ direction + radius)
+
+    worst = np.array([151.0, 50.0, -28.0]) / np.linalg.norm([151.0, 50.0, -28.0])
+    other = np.cross(worst, [0.0, 0.0, 1.0])
+    other /= np.linalg.norm(other)
+    rotation = np.array([worst, other, np.cross(worst, other)])
+    low, high = shapes.rotated_box(shape, rotation)
+    true = np.array([support(r) + support(-r) for r in rotation])
+    assert np.all(high - low >= true - 1e-6)                  # a bound (0.27 mm short before)
+    assert np.all(high - low <= true + 2 * error + 1e-6)
+
+
 def test_a_solid_of_planes_and_lines_is_searched_without_a_chord_margin(App):
     """A tessellation of a solid with only planar faces and straight edges is the solid: the
     search's mesh then carries no chord error, and the printer and the joints keep all their

@@ -82,10 +82,11 @@ def search_mesh(shape):
     so cracks narrower than the chord error are closed, with a note, and wider holes refused."""
     deflection = shapes.search_deflection(shape)
     vertices, faces, face_of = shapes.tessellate_faces(shape, deflection)
+    error = shapes.chord_error(shape, deflection)
     cracks = ""
     merged = trimesh.Trimesh(vertices, faces, process=True, validate=False)
     if not merged.is_watertight:
-        allowed = max(deflection, max((e.Tolerance for e in shape.Edges), default=0.0))
+        allowed = max(error, max((e.Tolerance for e in shape.Edges), default=0.0))
         vertices, faces, cracks = close_cracks(merged, face_of, allowed)
         face_of = np.concatenate([face_of, np.full(len(faces) - len(face_of), -1, np.int64)])
     try:
@@ -96,7 +97,7 @@ def search_mesh(shape):
             f"cannot be closed{shapes.check_summary(shape)}; check the solid with Part > Check "
             "geometry and fix the faces it names") from None
     assert len(mesh.faces) == len(faces), "merging vertices must keep the triangles in order"
-    return mesh, deflection if shapes.has_curves(shape) else 0.0, face_of, cracks
+    return mesh, error if shapes.has_curves(shape) else 0.0, face_of, cracks
 
 
 def close_cracks(merged, face_of, allowed):

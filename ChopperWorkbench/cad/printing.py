@@ -78,7 +78,7 @@ def print_poses(chop, overhang_deg=printpose.OVERHANG_DEG):
         cuts = cut_faces(piece)
         plain_rotation = features.Piece.print_rotation(piece)
         measure = None if deflection is None else functools.partial(
-            _extents, piece.Shape, vertices, deflection)
+            _extents, piece.Shape, deflection)
         pose = printpose.best_pose(vertices, faces, printer, peg_directions(piece), cuts,
                                    [plain_rotation], measure, overhang_deg)
         tri = printpose.Triangles(vertices, faces)
@@ -98,9 +98,9 @@ def print_poses(chop, overhang_deg=printpose.OVERHANG_DEG):
     return chosen
 
 
-def _extents(shape, vertices, deflection, rotation):
+def _extents(shape, deflection, rotation):
     """(3,) the B-rep's extents turned by ``rotation`` (shapes.rotated_box)."""
-    low, high = shapes.rotated_box(shape, rotation, vertices, deflection)
+    low, high = shapes.rotated_box(shape, rotation, deflection)
     return high - low
 
 

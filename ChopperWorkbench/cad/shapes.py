@@ -84,9 +84,7 @@ STL_DEFLECTION_MM = 0.05        # chord error of the pieces' STL/3MF files and p
 def fine_mesh(shape):
     """A FreeCAD Mesh of the shape at the STL files' deflection (the caller's own copy): the
     pieces' STL files, their plates and chop.scad's source are cut from it."""
-    return _once(("fine",), shape, lambda: MeshPart.meshFromShape(
-        Shape=shape.copy(), LinearDeflection=STL_DEFLECTION_MM, AngularDeflection=0.2,
-        Relative=False)).copy()
+    return _once(("fine",), shape, lambda: _faithful_mesh(shape, STL_DEFLECTION_MM, 0.2)[0]).copy()
 
 
 # The export tessellates each piece several times the same way (its print pose, its fit on the
@@ -108,10 +106,94 @@ def _once(kind, shape, make):
     return result
 
 
+# OCC's mesher (BRepMesh, in FreeCAD 0.20 and 1.0 alike) does not always keep to the linear
+# deflection asked on analytic faces: a sphere patch left by a union (fuzz example 268) came in
+# 21 mm triangles up to 1.3 mm off the sphere at 0.135 and at 0.05 mm asked, following only the
+# angular deflection; NIST FTC-06's spheres were 2× off, trimmed spheres up to 2.6×. Its
+# B-spline and revolved faces kept within it (the corpus's STEP parts, measured by projecting
+# onto the surfaces). So every tessellation's analytic faces are measured: what they are off is
+# its chord error (the search's printer margin, the pieces' fit), and beyond OVERSHOOT × the
+# deflection the angle is halved (a smaller angle refines every curved face: NIST's 17,810
+# triangles became 117,250 to bring 2× down to 1×).
+OVERSHOOT = 3.0
+ANGULAR_FLOOR = 0.04     # rad (~2.3°): 0.044 brought example 268's sphere to 0.099 mm
+
+
+def _faithful_mesh(shape, deflection, angular):
+    """(FreeCAD Mesh with a segment per B-rep face, its chord error): meshed at ``deflection``
+    (mm) and ``angular`` (rad), the angle halved down to ANGULAR_FLOOR while the analytic faces
+    are further than OVERSHOOT × ``deflection`` from their triangles. The error is the larger
+    of the deflection and the analytic faces' measured distance."""
+    while True:
+        mesh = MeshPart.meshFromShape(Shape=shape.copy(), LinearDeflection=deflection,
+                                      AngularDeflection=angular, Relative=False, Segments=True)
+        error = analytic_chord_error(shape, *_mesh_arrays(mesh))
+        if error <= OVERSHOOT * deflection or angular <= ANGULAR_FLOOR:
+            return mesh, max(float(deflection), error)
+        angular = max(0.5 * angular, ANGULAR_FLOOR)
+
+
+def _mesh_arrays(mesh):
+    """(vertices (n, 3), faces (m, 3), (m,) B-rep face index of each triangle) of a Mesh made
+    with Segments=True."""
+    points, facets = mesh.Topology
+    face_of = np.full(len(facets), -1, np.int64)
+    for i in range(mesh.countSegments()):   # segment i is the i-th B-rep face
+        face_of[np.asarray(mesh.getSegment(i), np.int64)] = i
+    return (np.array([(p.x, p.y, p.z) for p in points], float).reshape(-1, 3),
+            np.array(facets, np.int64).reshape(-1, 3), face_of)
+
+
+# Points of each triangle where its distance from the surface is measured: a barycentric grid
+# of 15 (corners, edge quarters, inside); a triangle's farthest point from a sphere, cylinder,
+# cone or torus patch it spans is near one of them.
+_SAMPLES = np.array([(i, j, 4 - i - j) for i in range(5) for j in range(5 - i)], float) / 4
+
+
+def analytic_chord_error(shape, vertices, faces, face_of):
+    """The largest distance (mm) of the triangles of the shape's spheres, cylinders, cones and
+    tori from their surfaces (0.0 without such faces), sampled at _SAMPLES."""
+    worst = 0.0
+    for index, face in enumerate(shape.Faces):
+        distance = _surface_distance(face.Surface)
+        if distance is None:
+            continue
+        triangles = np.asarray(vertices, float)[faces[face_of == index]]
+        if len(triangles):
+            points = np.einsum("sk,tkd->tsd", _SAMPLES, triangles).reshape(-1, 3)
+            worst = max(worst, float(np.abs(distance(points)).max()))
+    return worst
+
+
+def _surface_distance(surface):
+    """points (p, 3) -> (p,) signed distance from an analytic surface; None for other kinds."""
+    kind = type(surface).__name__
+    if kind not in ("Sphere", "Cylinder", "Cone", "Toroid"):
+        return None
+    centre = np.array(surface.Center, float)
+    if kind == "Sphere":
+        return lambda p: np.linalg.norm(p - centre, axis=1) - surface.Radius
+    axis = np.array(surface.Axis, float)
+
+    def along_and_out(p):
+        q = p - centre
+        height = q @ axis
+        return height, np.linalg.norm(q - height[:, None] * axis, axis=1)
+
+    if kind == "Cylinder":
+        return lambda p: along_and_out(p)[1] - surface.Radius
+    if kind == "Cone":      # the meridian line through (0, Radius) at SemiAngle to the axis
+        s, c = np.sin(surface.SemiAngle), np.cos(surface.SemiAngle)
+        return lambda p: (lambda h, r: (r - surface.Radius) * c - h * s)(*along_and_out(p))
+    major, minor = surface.MajorRadius, surface.MinorRadius
+    return lambda p: (lambda h, r: np.hypot(r - major, h) - minor)(*along_and_out(p))
+
+
 def tessellate(shape, deflection, angular=0.35):
     """Triangle mesh of the shape (closed for a solid; faces keep their orientation):
-    (vertices (n, 3) mm, faces (m, 3) int). Meshes a copy: OCC would otherwise store the
-    triangulation in the caller's shape (the user's model)."""
+    (vertices (n, 3) mm, faces (m, 3) int), within ``chord_error(shape, deflection)`` of it.
+    Meshes a copy: OCC would otherwise store the triangulation in the caller's shape (the
+    user's model)."""
     vertices, faces, _ = tessellate_faces(shape, deflection, angular)
     return vertices, faces
 
@@ -119,18 +201,22 @@ def tessellate(shape, deflection, angular=0.35):
 def tessellate_faces(shape, deflection, angular=0.35):
     """Like tessellate, with (m,) the index into shape.Faces of the face each triangle lies on.
     The arrays are shared by every caller (made once per shape): read-only."""
+    return _tessellation(shape, deflection, angular)[:3]
+
+
+def chord_error(shape, deflection, angular=0.35):
+    """How far (mm) the shape's surface may lie from ``tessellate(shape, deflection, angular)``:
+    the deflection, or more where OCC's mesher could not be brought within it."""
+    return _tessellation(shape, deflection, angular)[3]
+
+
+def _tessellation(shape, deflection, angular):
     def make():
-        mesh = MeshPart.meshFromShape(Shape=shape.copy(), LinearDeflection=deflection,
-                                      AngularDeflection=angular, Relative=False, Segments=True)
-        points, facets = mesh.Topology
-        face_of = np.full(len(facets), -1, np.int64)
-        for i in range(mesh.countSegments()):   # segment i is the i-th B-rep face
-            face_of[np.asarray(mesh.getSegment(i), np.int64)] = i
-        arrays = (np.array([(p.x, p.y, p.z) for p in points], float).reshape(-1, 3),
-                  np.array(facets, np.int64).reshape(-1, 3), face_of)
+        mesh, error = _faithful_mesh(shape, deflection, angular)
+        arrays = _mesh_arrays(mesh)
         for array in arrays:
             array.setflags(write=False)
-        return arrays
+        return (*arrays, error)
     return _once(("faces", float(deflection), float(angular)), shape, make)
 
 
@@ -364,23 +450,23 @@ def cut_piece(source, steps, fuzzy=0.0):
     return solids[0] if len(solids) == 1 else Part.makeCompound(solids)
 
 
-def rotated_box(shape, rotation, vertices=None, deflection=None):
+def rotated_box(shape, rotation, deflection=None):
     """(low (3,), high (3,)): an axis-aligned box around the shape after the rotation (3, 3), the
     tighter, per side, of two. OCC's optimal box bounds the surfaces themselves (its quick
     BoundBox bounds their control nets and overstated a turned piece by 7 mm on the sample
     bracket), but bounds a face by the box of its trimmed parameter range: a sphere patch cut by
-    planes was bounded as 236 mm of sphere for a 114 mm piece (found by make fuzz). A
-    tessellation's ``vertices`` (made here when not given) lie on the surface, within
-    ``deflection`` of every point of it."""
-    if vertices is None:
-        deflection = search_deflection(shape)
-        vertices, _ = tessellate(shape, deflection)
+    planes was bounded as 236 mm of sphere for a 114 mm piece (found by make fuzz). The
+    tessellation at ``deflection`` (default search_deflection) lies on the surface, within its
+    chord_error of every point of it."""
+    deflection = deflection or search_deflection(shape)
+    vertices, _ = tessellate(shape, deflection)
+    error = chord_error(shape, deflection)
     turned = shape.copy()
     turned.transformShape(to_matrix(rotation))
     box = turned.optimalBoundingBox()
     points = np.asarray(vertices, float) @ np.asarray(rotation, float).T
-    low = np.maximum([box.XMin, box.YMin, box.ZMin], points.min(axis=0) - deflection)
-    high = np.minimum([box.XMax, box.YMax, box.ZMax], points.max(axis=0) + deflection)
+    low = np.maximum([box.XMin, box.YMin, box.ZMin], points.min(axis=0) - error)
+    high = np.minimum([box.XMax, box.YMax, box.ZMax], points.max(axis=0) + error)
     return low, high
 
 
@@ -393,10 +479,10 @@ def to_matrix(rotation, translation=(0.0, 0.0, 0.0)):
 def print_pose(shape, printer, known_frames=()):
     """How the piece goes on the printer's bed (see core.obb.print_pose): frames are chosen on
     its tessellation, extents measured on the B-rep."""
-    deflection = search_deflection(shape)
-    vertices, _ = tessellate(shape, deflection)
+    vertices, _ = tessellate(shape, search_deflection(shape))
+
     def extents(rotation):
-        low, high = rotated_box(shape, rotation, vertices, deflection)
+        low, high = rotated_box(shape, rotation)
         return high - low
 
     return obb.print_pose(vertices, printer, known_frames, measure=extents)
