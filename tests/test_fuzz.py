@@ -14,7 +14,8 @@ plane spacing max(10, size/15), one worker) and checks:
 - every piece is a valid closed solid (export.piece_valid) that fits the printer in its
   PrintRotation (test_cad.independent_fit) and says so (FitsPrinter);
 - every piece (and dowel pin) lies inside the input, and no two overlap (common volume, and
-  volume outside the input, < 1e-6 × the input's volume);
+  volume outside the input, < 1e-6 × the input's volume; the common on fine tessellations,
+  ``overlaps``);
 - glue only: the pieces' volumes add up to the input's; pentagon connectors: to
   export.expected_volume, with no ConnectorIssues (relative error ≤ 1e-4 by OCC's volume or a
   fine tessellation: shapes.volumes_add_up);
@@ -424,6 +425,43 @@ def _extents(piece):
             f"tessellated {tuple(round(float(e), 2) for e in measured)}")
 
 
+def overlaps(solids, allowed):
+    """[(name, name, mm³)] of the pairs of named solids whose common volume reaches ``allowed``:
+    manifold3d's exact booleans on MeshPart tessellations of 0.02 mm (OCC's common of every pair
+    of a 59-piece chop ran past 600 s: fuzz example 263), OCC's common where a tessellation is no
+    closed manifold. The tessellations add no overlap: pieces meet on cut planes, and a piece's
+    triangles, their corners on its surface, stay on its side of each; a peg keeps its
+    clearance in its socket (planar faces, exact)."""
+    import manifold3d
+    import MeshPart
+    import trimesh
+    bodies = []
+    for name, solid in solids:
+        mesh = MeshPart.meshFromShape(Shape=solid.copy(), LinearDeflection=0.02,
+                                      AngularDeflection=0.1, Relative=False)
+        points, facets = mesh.Topology
+        merged = trimesh.Trimesh(np.array([tuple(p) for p in points], float).reshape(-1, 3),
+                                 np.array(facets, np.int64).reshape(-1, 3))   # faces share points
+        try:
+            body = manifold3d.Manifold(manifold3d.Mesh64(
+                vert_properties=np.array(merged.vertices, np.float64, order="C"),
+                tri_verts=np.array(merged.faces, np.uint64, order="C")))
+        except manifold3d.ManifoldError:        # a crack between two faces' meshes
+            body = None
+        bodies.append((name, solid, body))
+    found = []
+    for (name_a, a, mesh_a), (name_b, b, mesh_b) in itertools.combinations(bodies, 2):
+        if not a.BoundBox.intersect(b.BoundBox):
+            continue
+        if mesh_a is not None and mesh_b is not None:
+            common = (mesh_a ^ mesh_b).volume()
+        else:
+            common = a.common(b).Volume
+        if common >= allowed:
+            found.append((name_a, name_b, common))
+    return found
+
+
 def check_case(App, case, shape):
     """Chop ``shape`` (``prepared(case)``) and check the invariants: each of its separate solids
     on its own, as the command line does (a document object must be one solid). Returns an
@@ -484,12 +522,8 @@ def _check_solid(App, case, shape):
             if outside >= OVERLAP * source_volume:
                 problems.append(f"{name} is not where the input is: {outside:.4g} of its "
                                 f"{solid.Volume:.4g} mm³ lie outside the input")
-        for (name_a, a), (name_b, b) in itertools.combinations(solids, 2):
-            if not a.BoundBox.intersect(b.BoundBox):
-                continue
-            common = a.common(b).Volume
-            if common >= OVERLAP * source_volume:
-                problems.append(f"{name_a} and {name_b} overlap by {common:.4g} mm³")
+        for name_a, name_b, common in overlaps(solids, OVERLAP * source_volume):
+            problems.append(f"{name_a} and {name_b} overlap by {common:.4g} mm³")
         # by OCC's Shape.Volume or, where those do not add up, by a fine tessellation: each is
         # off on some shapes, real material loss shows in both (shapes.precise_volume)
         change = export.volume_change(chop)          # what the connectors and labels change
