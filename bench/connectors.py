@@ -12,7 +12,7 @@ import sys
 import tempfile
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from bench.run import ROOT, corpus_cases, measured_commit, run_case  # noqa: E402
+from bench.run import ROOT, corpus_cases, measured_commit, run_case, solid_folders  # noqa: E402
 
 
 def cases():
@@ -99,23 +99,26 @@ def main():
                 row = run_case(case, ["--allow-missing-connectors"], args.timeout, workdir)
                 row["flags"] = "--allow-missing-connectors"
             row["case"] = os.path.basename(case["file"])
-            report_path = os.path.join(row["out"], "report.json")
-            if os.path.isfile(report_path):
-                with open(report_path) as f:
-                    report = json.load(f)
-                side, bottom, wall = measure(row["out"], report)
-                sizes = sorted({round(c["circumradius_mm"], 2) for c in report["connectors"]})
-                row.update(parts=sum(not p.get("pin") for p in report["pieces"]),
-                           pins=sum(bool(p.get("pin")) for p in report["pieces"]),
-                           cuts=len(report["cuts"]), connectors=len(report["connectors"]),
-                           sections=len(report["sections"]),
-                           unjoined=len(report["sections_without_connector"]),
+            solids = solid_folders(row["out"])      # one, or a folder per solid of the input
+            if solids:
+                side, bottom, wall = [], [], []
+                for folder, report in solids:
+                    gaps = measure(folder, report)
+                    side, bottom, wall = side + gaps[0], bottom + gaps[1], wall + gaps[2]
+                reports = [report for _, report in solids]
+                joined = [c for r in reports for c in r["connectors"]]
+                sizes = sorted({round(c["circumradius_mm"], 2) for c in joined})
+                row.update(parts=sum(not p.get("pin") for r in reports for p in r["pieces"]),
+                           pins=sum(bool(p.get("pin")) for r in reports for p in r["pieces"]),
+                           cuts=sum(len(r["cuts"]) for r in reports), connectors=len(joined),
+                           sections=sum(len(r["sections"]) for r in reports),
+                           unjoined=sum(len(r["sections_without_connector"]) for r in reports),
                            radii=sizes, side_gap=[min(side), max(side)] if side else None,
                            bottom_gap=[min(bottom), max(bottom)] if bottom else None,
                            min_wall=min(wall) if wall else None,
-                           sites_s=report["timings_s"]["connector_sites"],
-                           anneal_s=report["timings_s"]["connector_annealing"],
-                           cad_s=report["timings_s"]["cad"])
+                           **{key: sum(r["timings_s"][name] for r in reports) for key, name in
+                              (("sites_s", "connector_sites"), ("anneal_s", "connector_annealing"),
+                               ("cad_s", "cad"))})
             row.pop("out")
             row["commit"] = commit
             rows.append(row)

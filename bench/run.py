@@ -135,14 +135,20 @@ def tree_pss_mb(pid):
 def solid_reports(out):
     """The report of each solid chopped into ``out`` (one, or one per folder of an input with
     several solids); [] when nothing was written."""
+    return [report for _, report in solid_folders(out)]
+
+
+def solid_folders(out):
+    """[(folder, its report)] of each solid chopped into ``out`` (see solid_reports)."""
     path = os.path.join(out, "report.json")
     if not os.path.isfile(path):
         return []
     with open(path) as f:
         report = json.load(f)
     if "solids" not in report:
-        return [report]
-    return [r for s in report["solids"] for r in solid_reports(os.path.join(out, s["folder"]))]
+        return [(out, report)]
+    return [found for s in report["solids"]
+            for found in solid_folders(os.path.join(out, s["folder"]))]
 
 
 def main():
