@@ -91,16 +91,13 @@ def main():
         for case in cases():
             if args.only and not any(s in case["file"] for s in args.only):
                 continue
-            # Without the debossed labels: measure() tells a socket's faces by where they lie,
-            # and a label's letters beside it read as 13.7 mm "gaps" and 0 mm walls.
-            row = run_case(case, ["--no-labels"], args.timeout, workdir)
-            row["flags"] = "--no-labels"
+            row = run_case(case, [], args.timeout, workdir)
+            row["flags"] = ""
             if row["exit"] == 2 and "--allow-missing-connectors" in row["result"]:
                 # a section too thin for any connector: chop anyway, glued there, as the
                 # message offers, and count those sections
-                row = run_case(case, ["--no-labels", "--allow-missing-connectors"],
-                               args.timeout, workdir)
-                row["flags"] = "--no-labels --allow-missing-connectors"
+                row = run_case(case, ["--allow-missing-connectors"], args.timeout, workdir)
+                row["flags"] = "--allow-missing-connectors"
             row["case"] = os.path.basename(case["file"])
             solids = solid_folders(row["out"])      # one, or a folder per solid of the input
             if solids:
