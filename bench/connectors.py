@@ -35,7 +35,7 @@ def measure(out, report):
         for c in document.connectors_of(chop):
             inner = c.Shape if c.Type == "Dowel" else c.Male.Shape
             gaps = joints.measure(inner, c.Female.Shape, features.Connector.placement(c),
-                                  c.Circumradius.Value, c.Length.Value)
+                                  features.Connector.size(c))
             side += gaps["side"]
             bottom.append(gaps["bottom"])
             wall.append(gaps["wall"])

@@ -46,7 +46,7 @@ def measured(connector):
     from ChopperWorkbench.cad import features, joints
     inner = connector.Shape if connector.Type == "Dowel" else connector.Male.Shape
     return joints.measure(inner, connector.Female.Shape, features.Connector.placement(connector),
-                          connector.Circumradius.Value, connector.Length.Value)
+                          features.Connector.size(connector))
 
 
 def assert_gaps(connector, side, bottom, wall):
@@ -134,7 +134,7 @@ def test_dowels_are_holes_in_both_pieces_and_a_pin_of_their_own(doc, tmp_path):
         assert pin.Shape.isValid() and len(pin.Shape.Solids) == 1
         assert_gaps(pin, 0.2, 0.3, 1.2)                            # in the piece above
         below = joints.measure(pin.Shape, pin.Male.Shape, features.Connector.placement(pin)
-                               .multiply(_flip()), pin.Circumradius.Value, pin.Length.Value)
+                               .multiply(_flip()), features.Connector.size(pin))
         assert below["side"] == pytest.approx([0.2], abs=0.01)
         assert below["bottom"] == pytest.approx(0.3, abs=0.01)
         for piece in document.pieces_of(chop):

@@ -1,10 +1,9 @@
 """Connector solids as OCC shapes, from the dimensions of core.joints (connector frame: the cut
 plane is z = 0, the axis +z, a pentagon's corner on +x, a key along x)."""
 
-import math
-
 import FreeCAD as App
 import Part
+from ..core import joints as core_joints
 
 
 
@@ -41,51 +40,65 @@ def placed(prism, placement):
     return shape
 
 
-def measure(inner, outer, placement, radius, length):
-    """Gaps (mm) measured on the B-rep between a peg (or pin) and the socket (or hole) it goes
-    into, and the socket's thinnest wall: ``inner`` the shape carrying the peg (or the pin),
-    ``outer`` the piece with the socket, ``placement`` the connector's, ``radius`` and
-    ``length`` its size. Returns {"side": [gap per wall], "bottom": gap, "wall": mm}; the
-    faces are told apart by where they lie in the connector's frame."""
+def measure(inner, outer, placement, size):
+    """Gaps (mm) measured on the B-rep between a peg, key or pin and the socket, groove or hole
+    it goes into, and the thinnest wall round that: ``inner`` the shape carrying the peg or key
+    (or the pin itself), ``outer`` the piece it goes into, ``placement`` the connector's,
+    ``size`` its core.joints.Size. Returns {"side": [gap per side], "bottom": gap, "wall": mm}.
+    A face belongs to the joint when it lies on the surface of the connector's own solid (the
+    peg's, or the socket's cut): faces of the piece nearby, another connector's among them,
+    are the walls round it, not its sides."""
     to_local = placement.inverse()
     inner, outer = inner.copy(), outer.copy()
     inner.transformShape(to_local.toMatrix())
     outer.transformShape(to_local.toMatrix())
-    reach = 2 * radius
+    # their boundaries (a shell: a solid is at distance 0 from a point inside it)
+    body = solid(core_joints.body(size)).Shells[0]
+    cavity = solid(core_joints.tools(size, "above" if size.kind == "dowel" else "female")[1][0])
+    cavity = cavity.Shells[0]
+    space = cavity.BoundBox
+    space.enlarge(max(3 * size.wall, 5.0))
 
-    def near(face):
-        c = face.CenterOfMass
-        return math.hypot(c.x, c.y) < reach and 1e-6 < c.z < length + reach
+    def on(shape, face):
+        return (face.BoundBox.intersect(space)
+                and shape.distToShape(Part.Vertex(_point_on(face)))[0] < 1e-5)
 
     axis = App.Vector(0, 0, 1)
-    inner_faces = [f for f in inner.Faces if near(f)]
-    outer_faces = [f for f in outer.Faces if near(f)]
-    pocket = [f for f in outer_faces if _facing_axis(f, radius)]
+    pocket = [f for f in outer.Faces if on(cavity, f) and not _on_cut_plane(f)]
+    inner_faces = inner.Faces if size.kind == "dowel" else \
+        [f for f in inner.Faces if on(body, f) and not _on_cut_plane(f)]
     side = []
     for f in inner_faces:
-        if _planar(f) and abs(f.Surface.Axis.dot(axis)) < 1e-6:        # a pentagon's side
+        if _planar(f) and abs(f.Surface.Axis.dot(axis)) < 1e-6:        # a prism's side
             parallel = [g for g in pocket if _planar(g)
                         and abs(abs(g.Surface.Axis.dot(f.Surface.Axis)) - 1) < 1e-6]
             side.append(min(f.distToShape(g)[0] for g in parallel))
-        elif not _planar(f):                                               # a pin's side
-            curved = [g for g in pocket if not _planar(g)]
+        elif not _planar(f) and f.Surface.TypeId == "Part::GeomCylinder":   # a pin's side
+            curved = [g for g in pocket if g.Surface.TypeId == "Part::GeomCylinder"]
             side += [min(f.distToShape(g)[0] for g in curved)] if curved else []
-    ends = [f for f in inner_faces if _planar(f) and abs(abs(f.Surface.Axis.dot(axis)) - 1) < 1e-6]
+    ends = [f for f in inner_faces if _planar(f) and abs(abs(f.Surface.Axis.dot(axis)) - 1) < 1e-6
+            and f.CenterOfMass.z > 0]
     floors = [g for g in pocket if _planar(g) and abs(abs(g.Surface.Axis.dot(axis)) - 1) < 1e-6]
     bottom = min(f.distToShape(g)[0] for f in ends for g in floors)
-    rest = [g for g in outer.Faces if not any(g.isSame(p) for p in pocket)
-            and not (_planar(g) and abs(g.CenterOfMass.z) < 1e-6)]      # nor the cut face
-    wall = min(Part.Compound(pocket).distToShape(Part.Compound(rest))[0], float("inf")) \
-        if rest else float("inf")
+    rest = [g for g in outer.Faces if g.BoundBox.intersect(space) and not _on_cut_plane(g)
+            and not any(g.isSame(p) for p in pocket)]
+    wall = Part.Compound(pocket).distToShape(Part.Compound(rest))[0] if rest else float("inf")
     return {"side": side, "bottom": bottom, "wall": wall}
+
+
+def _point_on(face):
+    """A point of the face: its centre of mass if planar (inside for the convex faces of a
+    joint), else the middle of its parameter range."""
+    if _planar(face):
+        return face.CenterOfMass
+    u0, u1, v0, v1 = face.ParameterRange
+    return face.valueAt(0.5 * (u0 + u1), 0.5 * (v0 + v1))
+
+
+def _on_cut_plane(face):
+    box = face.BoundBox
+    return _planar(face) and abs(box.ZMin) < 1e-6 and abs(box.ZMax) < 1e-6
 
 
 def _planar(face):
     return face.Surface.TypeId == "Part::GeomPlane"
-
-
-def _facing_axis(face, radius):
-    """A face of the socket: within the socket's radius of the axis, above the plane."""
-    box = face.BoundBox
-    return (max(abs(box.XMin), abs(box.XMax), abs(box.YMin), abs(box.YMax)) < 1.5 * radius + 1
-            and box.ZMin > -1e-6)
