@@ -3,8 +3,8 @@ plane is z = 0, the axis +z, a pentagon's corner on +x, a key along x)."""
 
 import FreeCAD as App
 import Part
-from ..core import joints as core_joints
 
+from ..core import joints as core_joints
 
 
 def polygon(prism, z, inset=0.0):
