@@ -492,6 +492,32 @@ def test_a_slanted_wall_strip_cut_off_its_floor_is_glued_not_keyed():
     assert search_module.TreeState(records=(lower,)).connector_outside(None, None)[1:3] == (1, 0)
 
 
+@pytest.mark.parametrize("wall", [3.0, 1.5])
+def test_walls_measured_when_a_plane_is_asked_are_those_of_the_whole_batch(wall):
+    """The search measures a normal's sections at once and each thin plane's walls only when it
+    reads that plane (with its nearest ones): every plane reads the same walls, their cores and
+    the same counts of glued components (and the same samples elsewhere) as when the batch
+    measured all of them."""
+    from ChopperWorkbench.core import candidates
+    problem, tree, whole = _tube_across(wall)
+    part = tree.parts[0]
+    slant = np.array([0.8, 0.6, 0.0])
+    for normal, at_once in [(np.array([1.0, 0.0, 0.0]), whole),
+                            (slant, candidates.evaluate_normal(part, slant, problem))]:
+        lazy = candidates.evaluate_normal(part, normal, problem, sections=False)
+        lazy.measure_sections(part, problem)
+        # every plane is too thin for a peg, but planes through a vertex go to the grid
+        assert len(lazy.sections.deferred) >= len(lazy) - 2
+        for j in [len(lazy) // 2, 0, *range(len(lazy))]:      # in the search's order: any
+            one = lazy.row(j, part, problem)
+            expected = at_once.sections.walls[j]
+            assert [a for p, c in one.sections.walls[0] for a in (p.area, c.area)] == \
+                pytest.approx([a for p, c in expected for a in (p.area, c.area)])
+            assert one.sections.missed[0] == at_once.sections.missed[j]
+            assert len(one.sections.points) == np.count_nonzero(at_once.sections.index == j)
+        assert not lazy.sections.deferred
+
+
 def test_the_search_bound_counts_the_walls_of_earlier_cuts_and_stays_below_the_exact_cost():
     """After a cut across a 3 mm tube leaves a wall for keys, the cheap bound of every next cut
     of a half (no sections measured) already counts that wall, and never exceeds the cost the

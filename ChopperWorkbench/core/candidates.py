@@ -38,6 +38,8 @@ class Sections:
                             # component is too thin for a peg (no samples taken there) but not
                             # too thin for a key, each (polygon, where a key can be centred:
                             # _thin_planes); the narrower ones are ``missed``
+    deferred: dict = None   # {plane: its components} of such planes whose walls are not
+                            # measured yet (CandidateBatch.row measures them when asked)
 
 
 @dataclass
@@ -67,9 +69,11 @@ class CandidateBatch:
                              self.theta[:, j:j + 1], self.frame[:, j:j + 1], self.frames,
                              self.seam[j:j + 1], seams, None,
                              None if self.fragile is None else self.fragile[j:j + 1])
-        if self.sections is not None:       # measured for the whole batch already: its plane
-            mine = self.sections.index == j
-            whole = self.sections
+        whole = self.sections
+        if whole is not None and whole.deferred and j in whole.deferred:
+            self._measure_walls(j, part, settings)
+        if whole is not None:               # measured for the whole batch already: its plane
+            mine = whole.index == j
             one.sections = Sections(whole.points[mine], np.zeros(int(mine.sum()), int),
                                     whole.component[mine], whole.feasible[mine],
                                     whole.cell_area, whole.missed[j:j + 1], whole.walls[j:j + 1])
@@ -79,9 +83,27 @@ class CandidateBatch:
 
     def measure_sections(self, part, settings):
         """Add the cross-section samples of every plane at once (one projection of the part for
-        all of them: cheaper than one by one once a few of its candidates are measured)."""
+        all of them: cheaper than one by one once a few of its candidates are measured). The
+        walls of the planes too thin for a peg cost per plane more than per projection: they
+        are measured when ``row`` asks for one, with its nearest such planes (WALL_ROWS), which
+        are likeliest to be asked next (on a thin vase, 14,000 planes' walls were measured for
+        the 6,000 read)."""
         if self.sections is None and settings.needs_sections:
-            self.sections = _sections(part, self.normal, self.offsets, self.seams, settings)
+            self.sections = _sections(part, self.normal, self.offsets, self.seams, settings,
+                                      defer_walls=True)
+
+    def _measure_walls(self, j, part, settings):
+        """Measure the deferred walls of plane j and of the WALL_ROWS - 1 deferred planes
+        nearest it, into the batch's sections."""
+        sections = self.sections
+        pending = np.array(sorted(sections.deferred))
+        rows = np.sort(pending[np.argsort(np.abs(pending - j), kind="stable")[:WALL_ROWS]])
+        walls, narrow = _key_walls(part, self.normal, part.arrays().vertices @ self.normal,
+                                   self.offsets[rows],
+                                   [sections.deferred.pop(row) for row in rows], settings)
+        for row, wall, count in zip(rows, walls, narrow):
+            sections.walls[row] = wall
+            sections.missed[row] += count
 
 
 def offsets_along(heights, spacing):
@@ -532,19 +554,26 @@ def part_depth(part, field, points):
     return depth
 
 
-def _sections(part, normal, offsets, segments, settings):
+def _sections(part, normal, offsets, segments, settings, defer_walls=False):
     """Grid samples inside each cross-section, labelled by connected component, with the
     connector sites that fit: a sphere of the connector's radius (plus the minimum wall) must be
     inside the material on the plane and at the connector's half-length on either side.
 
     The grid is fine enough (spacing ≤ √2 × (radius + wall)) that every component able to hold a
     connector holds a sample; a part of the section that holds none is too thin for one, and
-    marks its plane ``missed``."""
+    marks its plane ``missed``. ``defer_walls``: the planes too thin for a peg are only
+    marked ``deferred``, their walls not measured (CandidateBatch._measure_walls)."""
     field, radius, length = settings.field, settings.connector_radius, settings.connector_length
     needed = radius + settings.min_wall
     axes = plane_axes(normal)
     m = len(offsets)
-    walls, narrow = _thin_planes(part, normal, offsets, segments, settings, needed)
+    walls, narrow = _thin_planes(part, normal, offsets, segments, settings, needed,
+                                 measure_walls=not defer_walls)
+    deferred = None
+    if defer_walls:
+        deferred, narrow = narrow, np.zeros(m, int)
+        for row in deferred:
+            walls[row] = []
     # The grid samples the other planes only (on a shell, labelling a grid of every plane was
     # a fifth of the cost of measuring).
     rows = np.flatnonzero([w is None for w in walls])
@@ -559,7 +588,7 @@ def _sections(part, normal, offsets, segments, settings):
     spacing = max(spacing, 0.5 * field.pitch, 1e-3)
     if not len(rows):
         return Sections(np.empty((0, 3)), np.empty(0, int), np.empty(0, int),
-                        np.empty(0, bool), spacing ** 2, narrow, walls)
+                        np.empty(0, bool), spacing ** 2, narrow, walls, deferred)
     local = np.full(m, -1)
     local[rows] = np.arange(len(rows))
     sampled = local[segments.index] >= 0
@@ -596,7 +625,7 @@ def _sections(part, normal, offsets, segments, settings):
         if fits.any():
             fits[fits] = part_depth(part, field, points[fits] + t * normal) - field.pitch >= needed
     return Sections(points, rows[j], labels[j, iu, iv], fits, spacing ** 2, missed + narrow,
-                    walls)
+                    walls, deferred)
 
 
 def thin_shell(part, settings):
@@ -609,20 +638,24 @@ def thin_shell(part, settings):
     return 2 * part.volume < (settings.connector_radius + settings.min_wall) * surface
 
 
-def _thin_planes(part, normal, offsets, segments, settings, needed):
+# Deferred planes whose walls are measured together (CandidateBatch._measure_walls): on a thin
+# vase, 8 measured a third of the walls a whole batch would, each at 1.4× the batch's cost.
+WALL_ROWS = 8
+
+
+def _thin_planes(part, normal, offsets, segments, settings, needed, measure_walls=True):
     """The planes whose section is exactly known to hold no peg: every component's inscribed
     radius is under ``needed`` (a peg site needs that much material around it in the plane,
     and more in depth). For them the grid is not needed (on a thin shell it is most of the
     cost, and its samples miss the walls): their components are taken from the exact section,
-    each a wall for keys or, narrower than Problem.sliver_width where the sections
-    Problem.key_depth before and behind it overlap it, too thin for any joint.
-    Returns (walls (m,): per such plane a list of (polygon, where in it the thinnest key can
-    be centred: the part with room behind, eroded by half of Problem.sliver_width), else None;
-    narrow (m,) counts).
+    as walls for keys (_key_walls).
+    Returns (walls (m,): per such plane its _key_walls list, else None; narrow (m,) counts); with
+    ``measure_walls`` False, per such plane its components (polygons) in a dict, in place of
+    the walls and counts.
     Planes through a vertex, where the seams may hold faces lying on the plane, and every
     plane when the structure term reads the samples, are left to the grid."""
     m = len(offsets)
-    walls, narrow = [None] * m, np.zeros(m, int)
+    walls, narrow = [None] * m, (np.zeros(m, int) if measure_walls else {})
     if not settings.needs_connector or settings.stress is not None:
         return walls, narrow
     if not thin_shell(part, settings):
@@ -645,20 +678,35 @@ def _thin_planes(part, normal, offsets, segments, settings, needed):
     if not every:
         return walls, narrow
     peg_free = np.split(narrower_than(every, 2 * needed), np.cumsum(sizes)[:-1])
-    rows_free = [k for k, (row, free) in enumerate(zip(polygons, peg_free)) if row and free.all()]
-    if not rows_free:
-        return walls, narrow
+    free = [(int(rows[k]), row) for k, (row, fits_none) in enumerate(zip(polygons, peg_free))
+            if row and fits_none.all()]
+    if not measure_walls:
+        return walls, dict(free)
+    if free:
+        found = _key_walls(part, normal, heights, offsets[[r for r, _ in free]],
+                           [row for _, row in free], settings)
+        for (row, _), wall, count in zip(free, *found):
+            walls[row], narrow[row] = wall, count
+    return walls, narrow
+
+
+def _key_walls(part, normal, heights, offsets, polygons, settings):
+    """Per plane n·x = offsets[k] whose every component (polygons[k]) is too thin for a peg:
+    (walls: [(component, where in it the thinnest key can be centred: the part with room
+    behind, eroded by half of Problem.sliver_width)] of the components a key fits, narrow: how
+    many are too thin for any joint: narrower than Problem.sliver_width where the sections
+    Problem.key_depth before and behind the plane overlap it)."""
     # A key needs the wall to run on behind the cut, as far as its groove reaches, on both
     # sides: a plane slanting across a thin wall meets a wider strip than the wall is thick.
-    free = offsets[rows[rows_free]]
-    depths = np.concatenate([free - settings.key_depth, free + settings.key_depth])
+    depths = np.concatenate([offsets - settings.key_depth, offsets + settings.key_depth])
     order = np.argsort(depths, kind="stable")       # one crossing pass for both sides, sorted
     both = np.empty(len(depths), dtype=object)
     both[order] = section_shapes(_seams(part, normal, heights, depths[order]),
                                  np.arange(len(depths)), normal)
-    behind = both[:len(free)], both[len(free):]
-    owner = np.repeat(np.arange(len(rows_free)), [sizes[k] for k in rows_free])
-    mine = [p for k in rows_free for p in polygons[k]]
+    behind = both[:len(offsets)], both[len(offsets):]
+    sizes = [len(row) for row in polygons]
+    owner = np.repeat(np.arange(len(offsets)), sizes)
+    mine = [p for row in polygons for p in row]
     keyable = shapely.intersection(shapely.intersection(mine, np.take(behind[0], owner)),
                                    np.take(behind[1], owner))
     # Where the thinnest joint can be centred: no disc of sliver_width fits elsewhere.
@@ -668,18 +716,20 @@ def _thin_planes(part, normal, offsets, segments, settings, needed):
     # slanting across a wall meets, beside the floor it crosses squarely) is glued once any
     # later cut parts it from the rest: count it glued now, as the search cannot see that.
     # (Only where a fair part of a disc of sliver_width is missing from the keyable part: on
-    # a wall crossed squarely that is nowhere.)
+    # a wall crossed squarely that is nowhere; and not where no key fits at all.)
     loose = np.zeros(len(mine), bool)
-    doubt = np.flatnonzero(shapely.area(mine) - shapely.area(keyable) >= 0.5 * np.pi * half ** 2)
+    doubt = np.flatnonzero((shapely.area(mine) - shapely.area(keyable) >= 0.5 * np.pi * half ** 2)
+                           & ~shapely.is_empty(core))
     if len(doubt):
         opened = shapely.buffer(core[doubt], 1.01 * half, quad_segs=4)
         loose[doubt] = ~narrower_than(shapely.difference(np.take(mine, doubt), opened),
                                       settings.sliver_width)
-    ends = np.cumsum([sizes[k] for k in rows_free])[:-1]
-    for k, room, apart in zip(rows_free, np.split(core, ends), np.split(loose, ends)):
+    walls, narrow = [], []
+    ends = np.cumsum(sizes)[:-1]
+    for row, room, apart in zip(polygons, np.split(core, ends), np.split(loose, ends)):
         thin = shapely.is_empty(room)
-        walls[rows[k]] = [(p, r) for p, r, s in zip(polygons[k], room, thin) if not s]
-        narrow[rows[k]] = int(thin.sum()) + int((apart & ~thin).sum())
+        walls.append([(p, r) for p, r, s in zip(row, room, thin) if not s])
+        narrow.append(int(thin.sum()) + int((apart & ~thin).sum()))
     return walls, narrow
 
 
