@@ -86,8 +86,8 @@ class CandidateBatch:
         all of them: cheaper than one by one once a few of its candidates are measured). The
         walls of the planes too thin for a peg cost per plane more than per projection: they
         are measured when ``row`` asks for one, with its nearest such planes (WALL_ROWS), which
-        are likeliest to be asked next (on a thin vase, 14,000 planes' walls were measured for
-        the 6,000 read)."""
+        are likeliest to be asked next (measuring every plane's walls, the 3 mm vase of
+        bench/shells took 41 s to search on 2 cores instead of 33 s)."""
         if self.sections is None and settings.needs_sections:
             self.sections = _sections(part, self.normal, self.offsets, self.seams, settings,
                                       defer_walls=True)
@@ -638,8 +638,9 @@ def thin_shell(part, settings):
     return 2 * part.volume < (settings.connector_radius + settings.min_wall) * surface
 
 
-# Deferred planes whose walls are measured together (CandidateBatch._measure_walls): on a thin
-# vase, 8 measured a third of the walls a whole batch would, each at 1.4× the batch's cost.
+# Deferred planes whose walls are measured together (CandidateBatch._measure_walls): one at a
+# time, the cost of each measurement (a crossing pass over the whole mesh) outweighed the
+# planes it spared.
 WALL_ROWS = 8
 
 
