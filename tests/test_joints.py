@@ -360,3 +360,29 @@ def test_mesh_pieces_get_keys_as_exact_mesh_booleans(doc):
     assert all(m.is_watertight for m in solids) and not any(p.ConnectorIssues for p in pieces)
     assert sum(m.volume for m in solids) == pytest.approx(export.expected_volume(chop), rel=1e-6)
     assert (meshcut.to_manifold(solids[0]) ^ meshcut.to_manifold(solids[1])).volume() < 1e-6
+
+
+def test_a_joint_is_measured_on_its_own_faces_beside_another_socket_and_a_notch(App):
+    """joints.measure tells a socket's faces by the socket's own surface: another socket a wall
+    away and a small notch of the piece beside it are the walls round it, not its sides. (Told
+    by where they lie, the notch was taken for the socket's and the wall read 1.5 mm where the
+    notch leaves 1.01; the corpus's chair read 13.7 mm side gaps and 0.00 mm walls.)"""
+    import Part
+    from ChopperWorkbench.cad import joints
+    from ChopperWorkbench.core import joints as core_joints
+    V = App.Vector
+    size = core_joints.Size("pentagon", 5.0, 10.0, 0.2, 0.3, 0.4, 1.2)
+    [peg], _, _, _ = core_joints.tools(size, "male")
+    _, [socket], _, _ = core_joints.tools(size, "female")
+    hole = joints.solid(socket)
+    # the next socket's corner 1.5 mm from this one's flat side (a pentagon's corner is on +x)
+    other = hole.copy()
+    other.translate(V(-(1.5 + socket.radius + socket.apothem), 0, 0))
+    notch = Part.makeBox(4, 2, 2, V(-2, 6, 0))      # 1 mm beyond the socket's corners in y
+    outer = Part.makeBox(60, 60, 40, V(-30, -30, 0)).cut(hole).cut(other).cut(notch)
+    inner = Part.makeBox(60, 60, 40, V(-30, -30, -40)).fuse(joints.solid(peg)).removeSplitter()
+    gaps = joints.measure(inner, outer, App.Placement(), size)
+    assert gaps["side"] == pytest.approx([0.2] * 5, abs=1e-6)
+    assert gaps["bottom"] == pytest.approx(0.3, abs=1e-6)
+    expected = min(hole.distToShape(other)[0], hole.distToShape(notch)[0])
+    assert expected < 1.5 and gaps["wall"] == pytest.approx(expected, abs=1e-6)
