@@ -65,6 +65,20 @@ def flat_sheet(path):
     return str(path)
 
 
+def coil(turns=1.4, radius=30.0, wire=8.0, rise=5.0, spread=3.0, steps=120):
+    """One closed tube swept along a spiral whose turns are closer than the wire is thick (a
+    coil modelled without a boolean): a single surface passing through itself along the
+    first 0.4 turn, the way a scan's fold or a limb pushed into a body does. The spiral also
+    moves out by ``spread`` a turn, so no two faces of it lie in one plane."""
+    import numpy as np
+    import shapely
+    import trimesh
+    t = np.linspace(0.0, 2 * np.pi * turns, steps)
+    r = radius + spread * t / (2 * np.pi)
+    path = np.column_stack([r * np.cos(t), r * np.sin(t), rise * t / (2 * np.pi)])
+    return trimesh.creation.sweep_polygon(shapely.Point(0, 0).buffer(wire / 2, 8), path)
+
+
 def gui_packages():
     """(path in the user data folder, venv site-packages) where the install hint tells users to
     put the dependencies: AdditionalPythonPackages, in a pyXY subfolder from 0.21 on."""

@@ -17,7 +17,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import ROOT, model_case
+from conftest import ROOT, coil, model_case
 from test_cli import chopper, read_back
 
 FAST = ("--beam-width", "1", "--plane-spacing", "20", "--workers", "1")
@@ -354,6 +354,27 @@ def test_self_intersecting_mesh_is_united_with_a_warning(tmp_path, App):
     (warning,) = warnings_of(stderr)
     assert "united 2 overlapping bodies into 1" in warning
     assert report["input"]["volume_mm3"] == pytest.approx(union, rel=1e-9)
+
+
+def test_mesh_passing_through_itself_is_chopped_as_what_it_encloses(tmp_path, App):
+    """A coil whose turns overlap (conftest.coil, at 4 × its size): one surface passing through
+    itself. Chopped as the solid it encloses, the overlap counted once. Before, a socket's
+    check inside such an overlap read a negative volume and passed, and the piece came out no
+    solid (cow.obj at the paper's settings)."""
+    import trimesh
+    from ChopperWorkbench.core import meshcut
+    source = coil()
+    source.apply_scale(4.0)
+    path = tmp_path / "coil.stl"
+    source.export(str(path))
+    out = tmp_path / "out"
+    report, stderr = assert_chopped(run(path, out, *PRINTER, *FAST, "--quiet"), out, App)
+    assert len(report["pieces"]) > 1 and report["connectors"]
+    (warning,) = warnings_of(stderr)
+    assert "resolved the surface passing through itself" in warning
+    repaired, _ = meshcut.repair(trimesh.load(str(path), force="mesh"))
+    assert report["input"]["volume_mm3"] == pytest.approx(repaired.volume, rel=1e-9)
+    assert report["input"]["volume_mm3"] < source.volume - 4 ** 3 * 300
 
 
 def test_triangles_meeting_at_one_edge_are_refused(tmp_path):

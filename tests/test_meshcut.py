@@ -8,8 +8,9 @@ import pytest
 import manifold3d
 import trimesh
 
-from conftest import flat_sheet
-from ChopperWorkbench.core import meshcut
+from conftest import coil, flat_sheet
+from ChopperWorkbench.core import crossings, meshcut
+from ChopperWorkbench.core.joints import Prism
 from ChopperWorkbench.core.plan import Cut, Plan
 
 
@@ -132,6 +133,67 @@ def test_repair_unites_overlapping_bodies_and_keeps_voids():
     assert_solid(hollow)
     assert hollow.volume == pytest.approx(box().volume - 1000, rel=1e-12)
     assert changes == []
+
+
+def test_repair_resolves_a_surface_passing_through_itself():
+    """One surface whose turns overlap (conftest.coil): its faces bound the overlap twice, and
+    manifold3d's booleans, which assume they bound one region, measure a check inside the
+    overlap at minus its volume. Repaired, the mesh bounds what the surface encloses: a point
+    is inside it exactly where the coil's winding number is at least 1."""
+    source = coil()
+    assert source.is_watertight and len(source.split(only_watertight=False)) == 1
+    assert len(crossings.crossing_pairs(source.vertices, source.faces)) > 100
+    mesh, changes = meshcut.repair(source)
+    assert_solid(mesh)
+    assert len(crossings.crossing_pairs(mesh.vertices, mesh.faces)) == 0
+    (change,) = changes
+    assert change.startswith("resolved the surface passing through itself (")
+    assert "kept the outer surface" in change
+    # points around the overlap (the first 0.4 turn) and elsewhere on the coil
+    rng = np.random.default_rng(7)
+    low, high = source.bounds
+    points = rng.uniform(low, high, (4000, 3))
+    before = np.array([meshcut._winding_number(p[None], source.triangles)[0] for p in points])
+    after = np.array([meshcut._winding_number(p[None], mesh.triangles)[0] for p in points])
+    assert np.abs(after - np.round(after)).max() < 1e-6 and set(np.round(after)) <= {0, 1}
+    assert ((before > 0.5) == (after > 0.5)).all()
+    assert (before > 1.5).sum() > 20                # some points were in the overlap
+    assert mesh.volume < source.volume - 300        # the overlap, counted twice before, is once
+    # a check inside the overlap: on the source it reads minus its volume, which must fail;
+    # repaired, nothing of it is outside
+    angle = 0.2 * 2 * np.pi
+    r, z = 30 + 3 * (angle / (2 * np.pi) + 0.5), 5 * (angle / (2 * np.pi) + 0.5)
+    place = np.eye(4)
+    place[:3, 3] = (r * np.cos(angle), r * np.sin(angle), z)
+    check = [(Prism(5, 2.0, -1.0, 1.0), place)]
+    with pytest.raises(RuntimeError, match="does not bound a single region"):
+        meshcut.join(source, [], [], check)
+    (outside, total), = meshcut.join(mesh, [], [], check)[1]
+    assert outside == pytest.approx(0.0, abs=1e-9 * total)
+    # the same coil as a void (wound inwards) inside a block: the block less the solid coil
+    void = source.copy()
+    void.apply_translation(-source.bounds.mean(axis=0))
+    void.invert()
+    block = box((150.0, 150.0, 60.0))
+    hollow, _ = meshcut.repair(trimesh.util.concatenate([block, void]))
+    assert_solid(hollow)
+    assert hollow.volume == pytest.approx(block.volume - mesh.volume, rel=1e-9)
+
+
+def test_crossing_pairs_are_exact_on_flat_regions():
+    """Neighbours on a flat region (a subdivided box: four coplanar triangles for each, in a
+    tilted frame, so that no coordinate is round) are not crossings; the double-precision sign
+    of their orientation is noise there. A fold of the surface through a face is."""
+    mesh = box((40.0, 30.0, 20.0)).subdivide().subdivide()
+    mesh.apply_transform(trimesh.transformations.rotation_matrix(0.7, (1.0, 2.0, 3.0)))
+    assert len(crossings.crossing_pairs(mesh.vertices, mesh.faces)) == 0
+    repaired, changes = meshcut.repair(mesh)
+    assert changes == [] and len(repaired.faces) == len(mesh.faces)
+    # two triangles crossing like an X, and two only touching at a corner
+    vertices = np.array([(0, 0, 0), (10, 0, 0), (0, 10, 0), (2, 2, -5), (3, 3, 5), (4, 1, 5),
+                         (10, 0, 0), (12, 0, 5), (12, 5, 5)], float)
+    faces = np.array([(0, 1, 2), (3, 4, 5), (6, 7, 8)])
+    assert crossings.crossing_pairs(vertices, faces).tolist() == [[0, 1]]
 
 
 def test_repair_splits_a_non_manifold_edge():

@@ -31,10 +31,12 @@ def repair(mesh):
 
     Merges coincident vertices, drops degenerate and duplicate faces, makes the winding
     consistent, closes each hole with triangles on its best-fit plane, orients every body
-    outwards (keeping enclosed voids inwards) and unites bodies that overlap.
+    outwards (keeping enclosed voids inwards), resolves a surface that passes through itself
+    and unites bodies that overlap.
 
     Raises ValueError with a one-line reason and what to do when that cannot be done honestly:
-    non-manifold edges, a non-orientable surface, a flat sheet, holes too big to be holes."""
+    non-manifold edges, a non-orientable surface, a flat sheet, holes too big to be holes, a
+    self-crossing that does not resolve cleanly."""
     vertices = np.asarray(mesh.vertices, float)
     faces = np.asarray(mesh.faces, np.int64)
     if vertices.size == 0 or len(faces) == 0:
@@ -59,6 +61,7 @@ def repair(mesh):
         changes.append(f"fixed normals ({_n(flipped.sum(), 'face')} reversed)")
     result = trimesh.Trimesh(vertices, faces, process=False, validate=False)
     result.remove_unreferenced_vertices()
+    result = _resolve_crossings(result, changes)
     result = _unite_overlaps(result, changes)
 
     if not (result.is_watertight and result.is_winding_consistent):
@@ -467,6 +470,46 @@ def _winding_number(points, triangles):
     return result
 
 
+def _resolve_crossings(mesh, changes):
+    """The mesh with each body whose surface passes through itself (a leg pushed into the body
+    it belongs to) replaced by the surface of what it encloses (core.crossings). Crossings
+    between separate bodies are _unite_overlaps' (manifold3d's union also takes faces that
+    overlap in one plane, which the crossing test does not split)."""
+    from . import crossings
+    pairs = crossings.crossing_pairs(mesh.vertices, mesh.faces)
+    if not len(pairs):
+        return mesh
+    labels = _body_labels(mesh.faces)
+    within = pairs[labels[pairs[:, 0]] == labels[pairs[:, 1]]]
+    if not len(within):
+        return mesh
+    crossed = np.unique(labels[within[:, 0]])
+    faces = [mesh.faces[~np.isin(labels, crossed)]]
+    vertices = [np.asarray(mesh.vertices)]
+    offset = len(mesh.vertices)
+    for body in crossed:
+        part = mesh.submesh([labels == body], append=True)
+        void = part.volume < 0      # wound inwards: resolved as the solid it is the hole of
+        try:
+            points, triangles, _ = crossings.outer_surface(
+                part.vertices, part.faces[:, ::-1] if void else part.faces)
+        except ValueError as error:
+            raise ValueError(f"the surface passes through itself and {error}; "
+                             f"{REPAIR_HINT}") from None
+        vertices.append(points)
+        faces.append((triangles[:, ::-1] if void else triangles) + offset)
+        offset += len(points)
+    result = trimesh.Trimesh(np.vstack(vertices), np.vstack(faces), process=False,
+                             validate=False)
+    result.remove_unreferenced_vertices()
+    near = mesh.vertices[mesh.faces[within[0]]].reshape(-1, 3).mean(axis=0)
+    changes.append(f"resolved the surface passing through itself "
+                   f"({_n(len(within), 'crossing face pair')}, the first near "
+                   f"({near[0]:.1f}, {near[1]:.1f}, {near[2]:.1f}) mm): kept the outer surface "
+                   f"(volume {mesh.volume:.6g} → {result.volume:.6g} mm³)")
+    return result
+
+
 def _unite_overlaps(mesh, changes):
     """Bodies that overlap (a handle pushed into a teapot) united into one solid, so that volumes
     and cuts see the real material. Left alone when the model has voids, or without manifold3d."""
@@ -601,7 +644,13 @@ def join(mesh, fuse, cut, checks):
     outside = []
     for prism, matrix in checks:
         check = prism_manifold(prism, matrix)
-        outside.append(((check - solid).volume(), check.volume()))
+        volume, total = (check - solid).volume(), check.volume()
+        # a boolean's volume is exact to rounding; below zero the mesh bounds no single region
+        # (its surface crosses itself), and what is outside cannot be told: fail, never pass
+        if volume < -1e-9 * total:
+            raise RuntimeError(f"a connector's check measured {volume:.3g} mm³ outside the piece: "
+                               "its mesh does not bound a single region")
+        outside.append((volume, total))
     for prism, matrix in fuse:
         solid = solid + prism_manifold(prism, matrix)
     for prism, matrix in cut:
