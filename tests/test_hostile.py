@@ -377,6 +377,24 @@ def test_mesh_passing_through_itself_is_chopped_as_what_it_encloses(tmp_path, Ap
     assert report["input"]["volume_mm3"] < source.volume - 4 ** 3 * 300
 
 
+def test_mesh_passing_through_itself_in_one_plane_is_refused(tmp_path):
+    """A flat-sided ring swept 1.3 times round at one height: where it overlaps itself, its top
+    and bottom faces lie in the planes of the turn below's. No crossing curve splits such faces,
+    so it is refused, saying where, rather than chopped wrong."""
+    import shapely
+    import trimesh
+    t = np.linspace(0.0, 2.6 * np.pi, 90)
+    path = np.column_stack([30 * np.cos(t), 30 * np.sin(t), np.zeros_like(t)])
+    square = shapely.Polygon([(4, 4), (-4, 4), (-4, -4), (4, -4)])
+    path_ring = trimesh.creation.sweep_polygon(square, path)
+    path_ring.apply_scale(4.0)
+    stl = tmp_path / "ring.stl"
+    path_ring.export(str(stl))
+    out = tmp_path / "out"
+    assert_refused(run(stl, out, *PRINTER), out, "the surface passes through itself and",
+                   " near (", "repair it first")
+
+
 def test_triangles_meeting_at_one_edge_are_refused(tmp_path):
     """Three triangles sharing an edge: split there, they are three flat sheets, no solid."""
     a, b = (0, 0, 0), (0, 0, 50)

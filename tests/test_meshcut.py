@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 import manifold3d
 import trimesh
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from conftest import coil, flat_sheet
 from ChopperWorkbench.core import crossings, meshcut
@@ -178,6 +180,36 @@ def test_repair_resolves_a_surface_passing_through_itself():
     hollow, _ = meshcut.repair(trimesh.util.concatenate([block, void]))
     assert_solid(hollow)
     assert hollow.volume == pytest.approx(block.volume - mesh.volume, rel=1e-9)
+
+
+@settings(max_examples=12, deadline=None, derandomize=True, database=None)
+@given(turns=st.floats(1.05, 1.9), radius=st.floats(15.0, 60.0), wire=st.floats(3.0, 16.0),
+       rise=st.floats(0.05, 0.9), spread=st.floats(0.05, 0.9), sides=st.integers(3, 12),
+       steps=st.integers(40, 160), tilt=st.floats(0.0, 3.0))
+def test_any_coil_passing_through_itself_is_resolved(turns, radius, wire, rise, spread, sides,
+                                                     steps, tilt):
+    """Coils of every shape whose turns overlap (each turn is ``rise`` and ``spread`` of the
+    profile's inradius from the last), turned so that no coordinate is round: each repaired
+    into a closed solid that holds a point exactly where the coil's winding number is at least
+    1, with nothing crossing any more."""
+    import shapely
+    inradius = wire / 2 * np.cos(np.pi / sides)
+    t = np.linspace(0.0, 2 * np.pi * turns, steps)
+    r = radius + spread * inradius * t / (2 * np.pi)
+    path = np.column_stack([r * np.cos(t), r * np.sin(t), rise * inradius * t / (2 * np.pi)])
+    corners = np.arange(sides) * 2 * np.pi / sides
+    profile = np.column_stack([np.cos(corners), np.sin(corners)]) * wire / 2
+    source = trimesh.creation.sweep_polygon(shapely.Polygon(profile), path)
+    source.apply_transform(trimesh.transformations.rotation_matrix(tilt, (0.3, -1.0, 0.6)))
+    mesh, changes = meshcut.repair(source)
+    assert_solid(mesh)
+    assert len(crossings.crossing_pairs(mesh.vertices, mesh.faces)) == 0
+    assert any("passing through itself" in c for c in changes), changes
+    points = np.random.default_rng(1).uniform(*source.bounds, (600, 3))
+    before = np.array([meshcut._winding_number(p[None], source.triangles)[0] for p in points])
+    after = np.array([meshcut._winding_number(p[None], mesh.triangles)[0] for p in points])
+    assert ((before > 0.5) == (after > 0.5)).all()
+    assert mesh.volume < source.volume
 
 
 def test_crossing_pairs_are_exact_on_flat_regions():

@@ -31,8 +31,8 @@ def outer_surface(vertices, faces):
     if not len(found.pairs):
         return vertices, faces, found.pairs
     if found.degenerate is not None:
-        raise ValueError(f"two of its faces touch there without crossing cleanly, near "
-                         f"{_where(found.degenerate)}")
+        raise ValueError(f"two of its faces touch without crossing cleanly (they meet at a "
+                         f"corner or lie in one plane), near {_where(found.degenerate)}")
     points, split = found.split()
     keep = _bounding_patches(points, split)
     if not keep.any():
@@ -312,7 +312,8 @@ class _Crossings:
                     triangles.append([ids[tuple(xy)] for xy in
                                       shapely.get_coordinates(triangle)[:3]])
                 except KeyError:     # a point no edge or segment has: two crossings cross here
-                    raise ValueError("three sheets of it cross in one face, near "
+                    raise ValueError("its faces overlap in one plane or three sheets of it "
+                                     f"meet in one face, near "
                                      f"{_where(points[corners].mean(axis=0))}") from None
         triangles = np.array(triangles, np.int64).reshape(-1, 3)
         t = points[triangles]
