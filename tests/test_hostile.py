@@ -368,7 +368,10 @@ def test_mesh_passing_through_itself_is_chopped_as_what_it_encloses(tmp_path, Ap
     path = tmp_path / "coil.stl"
     source.export(str(path))
     out = tmp_path / "out"
-    report, stderr = assert_chopped(run(path, out, *PRINTER, *FAST, "--quiet"), out, App)
+    # reread False: tools/verify.py cannot measure the material against this input (exact mesh
+    # booleans with it give negative volumes) and says so
+    report, stderr = assert_chopped(run(path, out, *PRINTER, *FAST, "--quiet"), out, App,
+                                    reread=False)
     assert len(report["pieces"]) > 1 and report["connectors"]
     (warning,) = warnings_of(stderr)
     assert "resolved the surface passing through itself" in warning

@@ -77,8 +77,11 @@ def check_folder(out, notes=None):
         checked.append((data, pieces))
     source, why_not = read_input(report["input"])
     if source is not None:
-        problems += check_material(source, checked)
-        return report, problems
+        try:
+            problems += check_material(source, checked)
+            return report, problems
+        except NotOneRegion as error:
+            why_not = str(error)
     if notes is not None:
         notes.append(f"the material is checked against report.json's volumes: {why_not}")
     for (folder, _), (data, pieces) in zip(folders, checked):
@@ -183,6 +186,11 @@ def read_input(info):
         shape = shape.copy()
         shape.scale(scale)
     return shape, None
+
+
+class NotOneRegion(Exception):
+    """The input mesh bounds no single region (its surface passes through itself), so exact
+    mesh booleans with it measure nonsense: negative volumes."""
 
 
 def check_material(source, checked):
@@ -358,7 +366,12 @@ def _lumps_of_mesh(source, pieces):
             found.append(Lump(part.volume(), part.surface_area(),
                               np.asarray(mesh.vert_properties, float)[:, :3]))
         return found
-    return lumps(source - together), lumps(together - source), source.volume()
+    taken, added = lumps(source - together), lumps(together - source)
+    negative = sum(lump.volume for lump in taken + added if lump.volume < 0)
+    if negative < -LUMP_MM3:
+        raise NotOneRegion(f"the input mesh bounds no single region (its surface passes "
+                           f"through itself: a boolean with it measured {negative:.4g} mm³)")
+    return taken, added, source.volume()
 
 
 def _volumes(shape):
