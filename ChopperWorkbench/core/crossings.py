@@ -7,9 +7,10 @@ wrong near the crossing. `outer_surface` splits the faces along the curves where
 keeps those with nothing of the model in front of them: the boundary of everything the surface
 encloses (winding number ≥ 1), the solid a slicer prints.
 
-Floating-point, not exact: each edge-through-face test is made once and shared by every face
-that uses the edge, so the split surface closes; what does not close (faces that only touch,
-three sheets crossing in one face) is reported, never guessed."""
+The crossing tests take exact signs (_side), and each edge-through-face test is made once and
+shared by every face that uses the edge, so the split surface closes; what does not resolve
+cleanly (faces that only touch, faces overlapping in one plane, three sheets meeting in one face)
+is reported, saying where, never guessed. The crossing points themselves are rounded doubles."""
 
 import numpy as np
 
@@ -61,7 +62,7 @@ def _orient(a, b, c, d):
 def _side(a, b, c, d):
     """(n,) the exact sign (−1, 0, 1) of _orient: in double precision where its error bound
     settles it, then in extended precision (np.longdouble, where the platform has it), then
-    exactly (rational arithmetic). Nearly coplanar faces, which a mesh has many of, are where
+    exactly (integers: _exact_orient). Nearly coplanar faces, which a mesh has many of, are where
     the double-precision sign is noise: two neighbours on a flat region would seem to cross."""
     sign = np.zeros(len(a), np.int8)
     rows = np.arange(len(a))
@@ -299,11 +300,11 @@ class _Crossings:
         normal = np.cross(points[corners[1]] - points[corners[0]],
                           points[corners[2]] - points[corners[0]])
         axes = [i for i in range(3) if i != int(np.argmax(np.abs(normal)))]
-        flat = points[:, axes]
-        ids = {tuple(flat[pid]): pid for pid in ring}
-        ids.update({tuple(flat[pid]): pid for segment in segments for pid in segment})
-        lines = [shapely.LineString(flat[ring + ring[:1]])]
-        lines += [shapely.LineString(flat[list(segment)]) for segment in segments]
+        own = sorted(set(ring) | {pid for segment in segments for pid in segment})
+        flat = dict(zip(own, map(tuple, points[np.ix_(own, axes)])))   # in the face's plane
+        ids = {xy: pid for pid, xy in flat.items()}
+        lines = [shapely.LineString([flat[pid] for pid in ring + ring[:1]])]
+        lines += [shapely.LineString([flat[pid] for pid in segment]) for segment in segments]
         regions = shapely.polygonize(shapely.get_parts(shapely.node(shapely.union_all(lines))))
         triangles = []
         for region in shapely.get_parts(regions):
