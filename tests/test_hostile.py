@@ -349,7 +349,10 @@ def test_self_intersecting_mesh_is_united_with_a_warning(tmp_path, App):
     path = tmp_path / "overlap.stl"
     trimesh.util.concatenate([long, tall]).export(str(path))
     out = tmp_path / "out"
-    report, stderr = assert_chopped(run(path, out, *PRINTER, *FAST, "--quiet"), out, App)
+    # reread False: tools/verify.py cannot measure against two overlapping bodies with mesh
+    # booleans (they give negative volumes) and says so
+    report, stderr = assert_chopped(run(path, out, *PRINTER, *FAST, "--quiet"), out, App,
+                                    reread=False)
     union = 300 * 40 * 40 + 40 * 40 * 60
     (warning,) = warnings_of(stderr)
     assert "united 2 overlapping bodies into 1" in warning

@@ -110,53 +110,20 @@ def _exact_orient(a, b, c, d):
 
 
 def _box_pairs(low, high):
-    """(k, 2) the pairs i < j of boxes (low, high: (n, 3)) that overlap or touch.
-
-    A hierarchical grid: each box is registered in the ≤ 8 cells it meets on the level whose cells
-    are at least twice its size, and looks for partners on its own level and all coarser ones;
-    two boxes that overlap meet in a cell of the coarser one's level."""
-    size = (high - low).max(axis=1)
-    base = max(float(np.median(size)), 1e-12 * float(np.abs(high).max() + 1.0))
-    level = np.ceil(np.log2(np.maximum(2 * size / base, 1.0))).astype(np.int64)
-    origin = low.min(axis=0)
-    found = []
-    for depth in np.unique(level):
-        cell = base * 2.0 ** depth
-        registered, at = _cells(low, high, np.flatnonzero(level == depth), origin, cell)
-        order = np.argsort(at)
-        registered, at = registered[order], at[order]
-        everyone = np.flatnonzero(level <= depth)
-        for chunk in np.array_split(everyone, max(1, len(everyone) // 50000)):
-            askers, keys = _cells(low, high, chunk, origin, cell)
-            start = np.searchsorted(at, keys, "left")
-            count = np.searchsorted(at, keys, "right") - start
-            first = np.repeat(start - np.cumsum(count) + count, count)
-            one = np.repeat(askers, count)
-            other = registered[first + np.arange(count.sum())]
-            keep = one != other
-            one, other = one[keep], other[keep]
-            touch = ((low[one] <= high[other]) & (low[other] <= high[one])).all(axis=1)
-            one, other = one[touch], other[touch]
-            found.append(np.minimum(one, other) * len(low) + np.maximum(one, other))
-    keys = np.sort(np.concatenate(found))
-    keys = keys[np.r_[True, keys[1:] != keys[:-1]]] if len(keys) else keys
-    return np.column_stack([keys // len(low), keys % len(low)])
-
-
-def _cells(low, high, boxes, origin, cell):
-    """(box of each entry, cell key of each entry): the cells the ``boxes`` meet, at most two
-    a side (they are no more than half a cell wide). A key is a hash of the cell's place;
-    two cells sharing one only add a pair the box test drops."""
-    first = np.floor((low[boxes] - origin) / cell).astype(np.int64)
-    last = np.floor((high[boxes] - origin) / cell).astype(np.int64)
-    entries, keys = [], []
-    for step in np.ndindex(2, 2, 2):
-        place = first + np.array(step)
-        meets = (place <= last).all(axis=1)
-        entries.append(boxes[meets])
-        place = place[meets]
-        keys.append((place[:, 0] * 73856093) ^ (place[:, 1] * 19349663) ^ (place[:, 2] * 83492791))
-    return np.concatenate(entries), np.concatenate(keys)
+    """(k, 2) the pairs i < j of boxes (low, high: (n, 3)) that overlap or touch: one bulk query
+    of an R-tree. (A hierarchical grid was faster on a 278,656-triangle scan but held every box
+    pair of a cell at once: on CAD STLs, whose long slivers share cells with hundreds of small
+    faces, 260 MB for 4,602 triangles.)"""
+    from rtree import index
+    properties = index.Property()
+    properties.dimension = 3
+    tree = index.Index(((k, (*low[k], *high[k]), None) for k in range(len(low))),
+                       properties=properties)
+    ids, counts = tree.intersection_v(low, high)
+    ids, counts = ids.astype(np.int64), counts.astype(np.int64)
+    query = np.repeat(np.arange(len(low)), counts)
+    keep = query < ids
+    return np.column_stack([query[keep], ids[keep]])
 
 
 class _Crossings:
