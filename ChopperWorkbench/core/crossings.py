@@ -14,6 +14,8 @@ is reported, saying where, never guessed. The crossing points themselves are rou
 
 import numpy as np
 
+from .meshcut import _edge_uses, _winding_number
+
 
 def crossing_pairs(vertices, faces):
     """(k, 2) pairs of faces whose surfaces cross: an edge of one passes through the other.
@@ -294,20 +296,13 @@ class _Crossings:
         return triangles
 
 
-def _edge_counts(faces):
-    """(unique sorted edges, faces using each, each face edge's row)."""
-    edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    unique, inverse, counts = np.unique(edges, axis=0, return_inverse=True, return_counts=True)
-    return unique, counts, inverse.ravel()
-
-
 def _bounding_patches(points, faces):
     """(F,) which faces bound the enclosed region: the surface is cut into patches along its
     crossing curves (edges four faces use), and a patch is kept when the winding number just in
     front of it is 0 (nothing of the model there) — one sample per patch, its largest face."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
-    _, counts, row = _edge_counts(faces)
+    _, counts, row = _edge_uses(faces)
     if not np.isin(counts, (2, 4)).all():
         raise ValueError("its faces do not meet in pairs once split along the crossing")
     face = np.repeat(np.arange(len(faces)), 3)
@@ -325,23 +320,12 @@ def _bounding_patches(points, faces):
         sample = members[np.argmax(area[members])]
         others = np.delete(t, sample, axis=0)
         # on the face itself: the others' winding number is halfway between its two sides
-        front = _winding_number(t[sample].mean(axis=0), others) - 0.5
+        front = _winding_number(t[sample].mean(axis=0)[None], others)[0] - 0.5
         if abs(front - round(front)) > 0.1:
             raise ValueError("its orientation is not consistent there, near "
                              f"{_where(t[sample].mean(axis=0))}")
         keep[members] = round(front) == 0
     return keep
-
-
-def _winding_number(point, triangles):
-    """Generalized winding number of ``point`` w.r.t. ``triangles`` (F, 3, 3): 1 inside a
-    closed outward surface, 0 outside (van Oosterom & Strackee solid angles)."""
-    a, b, c = (triangles[:, k] - point for k in range(3))
-    la, lb, lc = (np.linalg.norm(x, axis=1) for x in (a, b, c))
-    det = np.einsum("ij,ij->i", a, np.cross(b, c))
-    div = (la * lb * lc + np.einsum("ij,ij->i", a, b) * lc
-           + np.einsum("ij,ij->i", b, c) * la + np.einsum("ij,ij->i", c, a) * lb)
-    return float(np.arctan2(det, div).sum() / (2 * np.pi))
 
 
 def _compact(points, faces):
@@ -351,6 +335,6 @@ def _compact(points, faces):
 
 def _closed(faces):
     """Every edge used by two faces, once in each direction."""
-    _, counts, _ = _edge_counts(faces)
+    _, counts, _ = _edge_uses(faces)
     directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
     return bool((counts == 2).all()) and len(np.unique(directed, axis=0)) == len(directed)
