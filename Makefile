@@ -7,19 +7,25 @@ SYSTEM_PYTHON ?= /usr/bin/python3
 VENV := .venv
 STAMP := $(VENV)/.installed
 
-.PHONY: setup system demo test test-freecad1 bench bench-connectors bench-limits bench-shells bench-openscad bench-print bench-memory corpus fuzz clean
+.PHONY: setup system demo test test-freecad1 test-freecad-1.1 bench bench-connectors bench-limits bench-shells bench-openscad bench-print bench-memory corpus fuzz clean
 
 setup: system $(STAMP)
 
+# OpenSCAD is optional: installed where the distribution has it (Debian 14 has no package); the
+# .scad features say how to get it when it is missing, and their tests skip with that reason.
 system:
 	@if ! command -v freecadcmd >/dev/null || ! command -v xvfb-run >/dev/null \
-	    || ! command -v openscad >/dev/null \
 	    || ! [ -f /usr/share/fonts/truetype/dejavu/DejaVuSans-Bold.ttf ] \
 	    || ! $(SYSTEM_PYTHON) -c 'import venv, ensurepip' 2>/dev/null; then \
-	  echo "Installing FreeCAD, OpenSCAD, Xvfb, the labels' font and python3-venv from apt"; \
+	  echo "Installing FreeCAD, Xvfb, the labels' font and python3-venv from apt"; \
 	  $(SUDO) apt-get update -qq && \
-	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq freecad-python3 openscad xvfb fonts-dejavu-core python3-venv \
-	  || DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq freecad openscad xvfb fonts-dejavu-core python3-venv; \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq freecad-python3 xvfb xauth fonts-dejavu-core python3-venv \
+	  || DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq freecad xvfb xauth fonts-dejavu-core python3-venv; \
+	fi
+	@if ! command -v openscad >/dev/null; then \
+	  echo "Installing OpenSCAD from apt"; \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq openscad >/dev/null 2>&1 \
+	  || echo "OpenSCAD: no package here; .scad input and output need it (https://openscad.org/downloads.html)"; \
 	fi
 
 $(STAMP): pyproject.toml
@@ -35,10 +41,14 @@ demo: setup
 test: setup
 	$(VENV)/bin/python -m pytest -q -ra $(PYTEST_ARGS)
 
-# The same suite on FreeCAD 1.0 (Python 3.13, OCC 7.8), in a Debian 13 root built with
-# debootstrap on first use and reused after (FREECAD1_ROOT; tools/freecad1_lane.sh). Needs root.
+# The same suite on FreeCAD 1.0 (Python 3.13, OCC 7.8) in a Debian 13 root, and on FreeCAD 1.1
+# (Python 3.14, Qt 6) in a Debian 14 root, each built with debootstrap on first use and reused
+# after (CHOPPER_ROOT; tools/freecad_root_lane.sh). Needs root.
 test-freecad1:
-	tools/freecad1_lane.sh $(PYTEST_ARGS)
+	tools/freecad_root_lane.sh trixie $(PYTEST_ARGS)
+
+test-freecad-1.1:
+	tools/freecad_root_lane.sh forky $(PYTEST_ARGS)
 
 bench: setup
 	$(VENV)/bin/pip install -q matplotlib

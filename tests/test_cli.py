@@ -204,6 +204,63 @@ def test_fcstd_input_takes_the_labelled_solid(tmp_path, App):
     assert code == 2 and "no solid labelled 'Nope'" in stderr
 
 
+def _partdesign_document(App, path):
+    """A document as a PartDesign user makes one: a Body in an App::Part placed at (100, 50, 0),
+    padded 30 mm from a sketched 260 x 40 rectangle, with an App::Link showing it again at
+    z = 200; beside them a Part::Cut whose Base, larger than the Body, it consumes."""
+    import Part
+    doc = App.newDocument("PartDesignUser")
+    part = doc.addObject("App::Part", "Part")
+    part.Placement.Base = App.Vector(100, 0, 0)
+    body = doc.addObject("PartDesign::Body", "Body")
+    part.addObject(body)
+    body.Placement.Base = App.Vector(0, 50, 0)
+    sketch = body.newObject("Sketcher::SketchObject", "Sketch")
+    corners = [App.Vector(*c) for c in ((0, 0, 0), (260, 0, 0), (260, 40, 0), (0, 40, 0))]
+    for a, b in zip(corners, corners[1:] + corners[:1]):
+        sketch.addGeometry(Part.LineSegment(a, b))
+    pad = body.newObject("PartDesign::Pad", "Pad")
+    pad.Profile, pad.Length = sketch, 30
+    link = doc.addObject("App::Link", "Link")
+    link.LinkedObject, link.Placement.Base = body, App.Vector(0, 0, 200)
+    base, tool = (doc.addObject("Part::Box", name) for name in ("BigBox", "Tool"))
+    base.Length = base.Width = base.Height = 80               # 512,000 mm³, the Body 312,000
+    tool.Length, tool.Width, tool.Height = 80, 80, 60          # the Cut keeps 128,000
+    cut = doc.addObject("Part::Cut", "Cut")
+    cut.Base, cut.Tool = base, tool
+    doc.recompute()
+    doc.saveAs(path)
+    App.closeDocument(doc.Name)
+
+
+def test_a_partdesign_body_chops_from_the_command_line_where_it_is_shown(tmp_path, App):
+    """The headless FreeCAD loads PartDesign's module for the Body's features; the models are
+    the Body, its Link and the Cut (not the Pad inside the Body, the App::Part holding it, nor
+    the BigBox the Cut consumes, though the BigBox is the largest solid of all)."""
+    import Part
+    path = str(tmp_path / "body.FCStd")
+    _partdesign_document(App, path)
+    code, _, stderr = chopper(path, "--printer", "150x150x150", "--out", tmp_path / "o",
+                              "--connector", "none", "--no-labels")
+    assert code == 0, stderr
+    assert "3 solid objects" in stderr and "chopping the largest, 'Body'" in stderr
+    report = read_back(tmp_path / "o", App, (150.0, 150.0, 150.0))
+    assert report["input"]["volume_mm3"] == pytest.approx(260 * 40 * 30, rel=1e-6)
+    pieces = [Part.read(str(p)) for p in sorted((tmp_path / "o").glob("Piece_*.step"))]
+    assert len(pieces) >= 2
+    box = pieces[0].BoundBox
+    for piece in pieces[1:]:
+        box.add(piece.BoundBox)
+    # where the 3D view shows the Body: the Part's and the Body's placements applied
+    assert (box.XMin, box.YMin, box.ZMin) == pytest.approx((100, 50, 0), abs=1e-6)
+    assert (box.XMax, box.YMax, box.ZMax) == pytest.approx((360, 90, 30), abs=1e-6)
+    code, _, stderr = chopper(path, "--object", "Pad", "--printer", "150x150x150",
+                              "--out", tmp_path / "pad", "--quiet")
+    assert code == 0, stderr                          # a feature named by the user is chopped
+    assert read_back(tmp_path / "pad", App, (150.0, 150.0, 150.0))["input"]["volume_mm3"] \
+        == pytest.approx(260 * 40 * 30, rel=1e-6)
+
+
 def _write(path, text):
     path.write_text(text)
     return path

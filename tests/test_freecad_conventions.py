@@ -160,8 +160,6 @@ def test_a_link_is_chopped_where_it_is_shown(doc, App):
 
 
 def test_a_body_in_a_placed_part_is_chopped_where_it_is_shown(doc, App):
-    from ChopperWorkbench.cad.freecad import _mod_folders
-    sys.path.append(_mod_folders(App)[0])               # the PartDesign package, headless
     part = doc.addObject("App::Part", "Part")
     part.Placement = App.Placement(App.Vector(0, -200, 0), App.Rotation(App.Vector(1, 0, 0), 30))
     body = doc.addObject("PartDesign::Body", "Body")

@@ -166,7 +166,9 @@ def read_input(info):
             found = doc.getObjectsByLabel(info.get("object") or "")
             if not found:
                 return None, f"{path} holds no object labelled {info.get('object')!r}"
-            shape = Part.getShape(found[0]).copy()     # where FreeCAD shows it
+            shape = Part.getShape(found[0]).copy()
+            if hasattr(found[0], "getGlobalPlacement"):   # where FreeCAD shows it: moved by
+                shape.Placement = found[0].getGlobalPlacement()   # its App::Part and Body
         finally:
             App.closeDocument(doc.Name)
     elif kind == "mesh":

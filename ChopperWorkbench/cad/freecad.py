@@ -11,7 +11,9 @@ import os
 import shutil
 import sys
 
-# The Mod folders whose Python files our code (and the C++ modules it calls) import.
+# The Mod folders whose Python files our code (and the C++ modules it calls) import; the
+# others of the install follow them on sys.path, so that a document's objects of any workbench
+# (a PartDesign Body, a Sketcher sketch, a Draft array) load their module when it is opened.
 _MODULES = ("Part", "Mesh", "MeshPart", "Import")
 
 
@@ -67,11 +69,13 @@ def _mod_folders(FreeCAD):
 
 
 def _add_modules(FreeCAD):
-    """Put the Mod folders of _MODULES on sys.path (at the end: nothing of ours is shadowed)."""
+    """Put the install's Mod folders on sys.path, those of _MODULES first, then Mod itself (the
+    parent of the packages among them: PartDesign's types load by `import PartDesign`). At the
+    end of sys.path: nothing of ours is shadowed, nor FreeCAD's compiled modules."""
     present = {os.path.realpath(p) for p in sys.path if p}
     for mod in _mod_folders(FreeCAD):
-        for name in _MODULES:
-            folder = os.path.join(mod, name)
+        others = sorted(set(os.listdir(mod)) - set(_MODULES))
+        for folder in [os.path.join(mod, name) for name in _MODULES + tuple(others)] + [mod]:
             if os.path.isdir(folder) and folder not in present:
                 sys.path.append(folder)
                 present.add(folder)

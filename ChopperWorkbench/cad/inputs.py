@@ -226,14 +226,15 @@ def _read_document(path, object_label, warnings):
                                 f"({_reason(error)}); check it opens in FreeCAD, or export the "
                                 "solid as STEP") from None
     try:
-        candidates = [o for o in doc.Objects if hasattr(o, "Shape") and o.Shape.Solids]
+        solids = [o for o in doc.Objects if _has_solid(o)]
         if object_label is not None:
-            chosen = [o for o in candidates if object_label in (o.Label, o.Name)]
+            chosen = [o for o in solids if object_label in (o.Label, o.Name)]
             if not chosen:
-                names = ", ".join(sorted(o.Label for o in candidates)) or "none"
+                names = ", ".join(sorted(o.Label for o in _models(solids))) or "none"
                 raise shapes.ShapeError(f"no solid labelled '{object_label}' in {path} "
                                         f"(solids: {names})")
             return features.source_shape(chosen[0]), chosen[0].Label   # where FreeCAD shows it
+        candidates = _models(solids)
         if not candidates:
             raise shapes.ShapeError(f"{path} holds no solid object (only sketches, faces or "
                                     "shells); make the model a closed solid in FreeCAD (e.g. "
@@ -245,6 +246,44 @@ def _read_document(path, object_label, warnings):
         return features.source_shape(largest), largest.Label
     finally:
         App.closeDocument(doc.Name)
+
+
+def _has_solid(obj):
+    try:
+        return hasattr(obj, "Shape") and bool(obj.Shape.Solids)
+    except Exception:      # a feature whose module failed to load, or a broken link
+        return False
+
+
+# Objects that gather others (their shape is their members'): a model is one of the members.
+_CONTAINERS = ("App::Part", "App::DocumentObjectGroup", "PartDesign::Body")
+
+
+def _models(solids):
+    """Of a document's objects with solids, the ones that are models as the user sees them: a
+    PartDesign Body (not the features inside it, whose shapes are its history), a Part feature
+    that no other feature consumes (a Cut, not its Base and Tool), an App::Link; not an App::Part
+    (it gathers models) nor a piece of an earlier chop."""
+    def is_model(obj):
+        if obj.TypeId in _CONTAINERS[:2] or _is_chopper(obj):
+            return False
+        parent = obj.getParentGeoFeatureGroup()
+        if obj.TypeId != "PartDesign::Body" and parent is not None \
+                and parent.TypeId == "PartDesign::Body":
+            return False
+        return not any(_consumes(user, obj) for user in obj.InList)
+    return [o for o in solids if is_model(o)]
+
+
+def _consumes(user, obj):
+    """Whether ``user``'s shape is made from ``obj``'s (a boolean of it, a fillet on it), so that
+    ``obj`` is no model of its own: containers gather, links show again, a chop leaves it be."""
+    return (hasattr(user, "Shape") and user.TypeId not in _CONTAINERS
+            and not user.isDerivedFrom("App::Link") and not _is_chopper(user))
+
+
+def _is_chopper(obj):
+    return str(getattr(getattr(obj, "Proxy", None), "TYPE", "")).startswith("Chopper::")
 
 
 def _pick_solid(shape, path, warnings):

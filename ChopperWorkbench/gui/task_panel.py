@@ -20,6 +20,7 @@ from ..cad import document, features
 from ..core import obb
 from ..core.objectives import default_weights
 from . import preferences
+from .qt import flags_int
 
 translate = FreeCAD.Qt.translate
 CUSTOM = "Custom"
@@ -538,7 +539,7 @@ class ChopTaskPanel:
         FreeCAD.Console.PrintWarning("Chopper: " + text + "\n")
 
     def getStandardButtons(self):
-        return int(QtGui.QDialogButtonBox.Ok | QtGui.QDialogButtonBox.Cancel)
+        return flags_int(QtGui.QDialogButtonBox.Ok | QtGui.QDialogButtonBox.Cancel)
 
 
 def _group(title, layout):

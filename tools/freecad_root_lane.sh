@@ -1,16 +1,28 @@
 #!/usr/bin/env bash
-# The FreeCAD 1.0 lane (`make test-freecad1`): the whole suite inside a Debian 13 (trixie) root,
-# whose freecad-python3 is FreeCAD 1.0 on Python 3.13 and OpenCASCADE 7.8. The root is built once
-# with debootstrap and reused while its stamp says it is complete; the repository's tracked and
-# untracked files are copied into it afresh for every run. Needs root (or sudo). Arguments, if
-# any, go to pytest (tools/freecad1_lane.sh tests/test_cad.py -k volume).
-#   FREECAD1_ROOT   where the root lives (default /var/tmp/chopper-trixie-root)
-#   FREECAD1_MIRROR the Debian mirror debootstrap uses (default http://deb.debian.org/debian)
+# A FreeCAD lane in a Debian root: the whole suite inside a root built with debootstrap, whose
+# freecad-python3 is the FreeCAD that release ships. The root is built once and reused while its
+# stamp says it is complete; the repository's tracked and untracked files are copied into it
+# afresh for every run. Needs root (or sudo). The first argument names the release; the rest,
+# if any, go to pytest (tools/freecad_root_lane.sh forky tests/test_cad.py -k volume).
+#   trixie  Debian 13: FreeCAD 1.0, Python 3.13, OpenCASCADE 7.8, Qt 5     (make test-freecad1)
+#   forky   Debian 14: FreeCAD 1.1, Python 3.14, Qt 6 / PySide6, no openscad package
+#                                                                          (make test-freecad-1.1)
+#   CHOPPER_ROOT    where the root lives (default /var/tmp/chopper-SUITE-root)
+#   CHOPPER_MIRROR  the Debian mirror debootstrap uses (default http://deb.debian.org/debian)
 set -euo pipefail
+suite_name=${1:?usage: $0 trixie|forky [pytest arguments]}
+shift
 repo=$(cd "$(dirname "$0")/.." && pwd)
-root=${FREECAD1_ROOT:-/var/tmp/chopper-trixie-root}
-mirror=${FREECAD1_MIRROR:-http://deb.debian.org/debian}
-packages="freecad-python3 freecad openscad xvfb fonts-dejavu-core python3-venv python3-dev make git"
+root=${CHOPPER_ROOT:-/var/tmp/chopper-$suite_name-root}
+mirror=${CHOPPER_MIRROR:-http://deb.debian.org/debian}
+packages="freecad-python3 freecad xvfb xauth fonts-dejavu-core python3-venv python3-dev make git"
+case $suite_name in
+  trixie) label="FreeCAD 1.0 lane"; packages="$packages openscad"; display=199 ;;
+  # forky: Debian 12's debootstrap has no script of its own for it (sid's serves), forky has
+  # no openscad package, and a testing snapshot's Release file may be past its Valid-Until
+  forky) label="FreeCAD 1.1 lane"; display=299 ;;
+  *) echo "$0: unknown release '$suite_name' (trixie for FreeCAD 1.0, forky for 1.1)" >&2; exit 2 ;;
+esac
 stamp="$root/.chopper-root-ready"
 sudo=""
 [ "$(id -u)" = 0 ] || sudo=sudo
@@ -18,10 +30,10 @@ sudo=""
 # One run at a time per root: a second run would delete the first one's copy of the repository
 # (its working directory: the 1.0 lane's pytest then failed in os.getcwd()) and unmount its
 # /proc. A second run waits for the first (flock -o: the lock is not inherited by the suite).
-if [ -z "${FREECAD1_LOCKED:-}" ]; then
+if [ -z "${CHOPPER_ROOT_LOCKED:-}" ]; then
   $sudo mkdir -p "$(dirname "$root")"
-  if ! flock -n "$root.lock" true; then echo "FreeCAD 1.0 lane: waiting for another run in $root"; fi
-  FREECAD1_LOCKED=1 exec flock -o "$root.lock" bash "$0" "$@"
+  if ! flock -n "$root.lock" true; then echo "$label: waiting for another run in $root"; fi
+  CHOPPER_ROOT_LOCKED=1 exec flock -o "$root.lock" bash "$0" "$suite_name" "$@"
 fi
 
 mounted=()
@@ -41,6 +53,10 @@ mount_system() {
     $sudo mount --rbind "/$fs" "$root/$fs" && $sudo mount --make-rslave "$root/$fs"
     mounted+=("$root/$fs")
   done
+}
+
+apt_in_root() {  # apt-get in the root, with a snapshot's stale Valid-Until accepted
+  in_root apt-get -o Acquire::Check-Valid-Until=false "$@"
 }
 
 in_root() {
@@ -67,24 +83,25 @@ done
 
 start=$(date +%s)
 if [ ! -f "$stamp" ]; then
-  echo "FreeCAD 1.0 lane: building a Debian 13 root in $root"
+  echo "$label: building a Debian $suite_name root in $root"
   if ! command -v debootstrap >/dev/null; then
     $sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq debootstrap
   fi
   $sudo rm -rf --one-file-system "$root"
-  $sudo debootstrap --variant=minbase trixie "$root" "$mirror" >/dev/null
+  $sudo debootstrap --variant=minbase "$suite_name" "$root" "$mirror" \
+    /usr/share/debootstrap/scripts/sid >/dev/null
   copy_host_trust
   mount_system
-  in_root apt-get update -qq
-  in_root apt-get install -y -qq --no-install-recommends ca-certificates >/dev/null
-  in_root apt-get install -y -qq $packages >/dev/null
+  apt_in_root update -qq
+  apt_in_root install -y -qq --no-install-recommends ca-certificates >/dev/null
+  apt_in_root install -y -qq $packages >/dev/null
   in_root update-ca-certificates >/dev/null
   unmount_all
   $sudo touch "$stamp"
-  echo "FreeCAD 1.0 lane: root ready in $(( $(date +%s) - start )) s"
+  echo "$label: root ready in $(( $(date +%s) - start )) s"
 else
   copy_host_trust
-  echo "FreeCAD 1.0 lane: reusing the root in $root"
+  echo "$label: reusing the root in $root"
 fi
 
 # the repository as git sees it (tracked and untracked, not ignored), without the host's venv
@@ -95,17 +112,17 @@ $sudo mkdir -p "$root/src/ChopperWorkbench"
 mount_system
 # a root built before a package joined the list gets it now
 if ! in_root dpkg-query -W $packages >/dev/null 2>&1; then
-  echo "FreeCAD 1.0 lane: installing what the root lacks of: $packages"
-  in_root apt-get update -qq
-  in_root apt-get install -y -qq $packages >/dev/null
+  echo "$label: installing what the root lacks of: $packages"
+  apt_in_root update -qq
+  apt_in_root install -y -qq $packages >/dev/null
 fi
 suite=$(date +%s)
 # the venv lives outside the copy and is kept; make reinstalls into it when pyproject.toml is
 # newer than its stamp (a fresh clone always is: about 20 s with pip's cache)
 status=0
-# X displays from :199, apart from the host's (.ci/run runs both lanes at once)
-in_root env CHOPPER_FIRST_DISPLAY=199 make -C /src/ChopperWorkbench test VENV=/opt/chopper-venv \
+# X displays apart from the host's and the other lane's (.ci/run runs the lanes at once)
+in_root env CHOPPER_FIRST_DISPLAY=$display make -C /src/ChopperWorkbench test VENV=/opt/chopper-venv \
   PYTEST_ARGS="$*" || status=$?
 unmount_all
-echo "FreeCAD 1.0 lane: suite $(( $(date +%s) - suite )) s, whole lane $(( $(date +%s) - start )) s, exit $status"
+echo "$label: suite $(( $(date +%s) - suite )) s, whole lane $(( $(date +%s) - start )) s, exit $status"
 exit $status
