@@ -19,14 +19,21 @@ def test_a_document_from_an_older_version_gains_the_new_properties(doc, App, tmp
     chop.removeProperty("Seed")
     piece.removeProperty("ConnectorIssues")
     connector.removeProperty("TipChamfer")
+    source = chop.Source                      # and its Source was a local link
+    chop.removeProperty("Source")
+    chop.addProperty("App::PropertyLink", "Source", "Chop")
+    chop.Source = source
     path = str(tmp_path / "old.FCStd")
     doc.saveAs(path)
     names = (chop.Name, piece.Name, connector.Name)
+    source_name = source.Name
     App.closeDocument(doc.Name)
     reopened = App.openDocument(path)
     try:
         chop, piece, connector = (reopened.getObject(n) for n in names)
         assert chop.Seed == 0 and piece.ConnectorIssues == []
+        assert chop.getTypeIdOfProperty("Source") == "App::PropertyLinkGlobal"
+        assert chop.Source.Name == source_name
         assert connector.TipChamfer.Value == pytest.approx(0.4)
         for p in document.pieces_of(chop):
             p.touch()

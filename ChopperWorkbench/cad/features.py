@@ -58,7 +58,9 @@ class Proxy:
         for kind, name, group, tip, default, mode in self.PROPERTIES:
             if mode in NOTES:
                 tip = f"{tip}\n{NOTES[mode]}"
-            if name not in obj.PropertiesList:
+            if name in obj.PropertiesList and obj.getTypeIdOfProperty(name) != kind:
+                self._retype(obj, kind, name, group, tip)
+            elif name not in obj.PropertiesList:
                 obj.addProperty(kind, name, group, tip)
                 if default is not None:
                     setattr(obj, name, default)
@@ -67,6 +69,15 @@ class Proxy:
             obj.setEditorMode(name, 1 if mode == SEARCH_ONLY else 0 if mode in NOTES else mode)
             if mode in NOTES:
                 obj.setPropertyStatus(name, "Output")    # an edit touches nothing
+
+    @staticmethod
+    def _retype(obj, kind, name, group, tip):
+        """Give a property of an older document its new type, keeping its value (a Source
+        link became global, to reach into an App::Part)."""
+        value = getattr(obj, name)
+        obj.removeProperty(name)
+        obj.addProperty(kind, name, group, tip)
+        setattr(obj, name, value)
 
     @staticmethod
     def ensure_enumeration(obj, name, values):
@@ -101,7 +112,8 @@ class Chop(Proxy):
     """The settings and search result of one chop of one source object."""
     TYPE = "Chopper::Chop"
     PROPERTIES = (
-        ("App::PropertyLink", "Source", "Chop", QT_TRANSLATE_NOOP("App::Property", "The object that was chopped (never modified)"), None, 0),
+        # global links: the source may sit in an App::Part or a Body, the Chop beside them
+        ("App::PropertyLinkGlobal", "Source", "Chop", QT_TRANSLATE_NOOP("App::Property", "The object that was chopped (never modified)"), None, 0),
         ("App::PropertyLength", "PrinterX", "Printer", QT_TRANSLATE_NOOP("App::Property", "Build volume, X"), 200.0, 0),
         ("App::PropertyLength", "PrinterY", "Printer", QT_TRANSLATE_NOOP("App::Property", "Build volume, Y"), 200.0, 0),
         ("App::PropertyLength", "PrinterZ", "Printer", QT_TRANSLATE_NOOP("App::Property", "Build volume, Z"), 200.0, 0),
@@ -115,8 +127,8 @@ class Chop(Proxy):
         ("App::PropertyFloat", "WeightSymmetry", "Objectives", QT_TRANSLATE_NOOP("App::Property", "α_symmetry: cuts that respect the model's symmetry"), 0.25, SEARCH_ONLY),
         ("App::PropertyFloat", "WeightStructure", "Objectives", QT_TRANSLATE_NOOP("App::Property", "α_structure: no cuts through stressed sections (needs Upright)"), 1.0, SEARCH_ONLY),
         ("App::PropertyVector", "Upright", "Objectives", QT_TRANSLATE_NOOP("App::Property", "Up direction as printed and used; (0,0,0): no structural analysis"), None, SEARCH_ONLY),
-        ("App::PropertyLinkSubList", "AvoidSeams", "Objectives", QT_TRANSLATE_NOOP("App::Property", "Faces of the source where seams should not run"), None, SEARCH_ONLY),
-        ("App::PropertyLinkSubList", "PreferSeams", "Objectives", QT_TRANSLATE_NOOP("App::Property", "Faces of the source where seams may run"), None, SEARCH_ONLY),
+        ("App::PropertyLinkSubListGlobal", "AvoidSeams", "Objectives", QT_TRANSLATE_NOOP("App::Property", "Faces of the source where seams should not run"), None, SEARCH_ONLY),
+        ("App::PropertyLinkSubListGlobal", "PreferSeams", "Objectives", QT_TRANSLATE_NOOP("App::Property", "Faces of the source where seams may run"), None, SEARCH_ONLY),
         ("App::PropertyEnumeration", "ConnectorType", "Connectors", QT_TRANSLATE_NOOP("App::Property", "Joints on the cut faces"), None, ON_PLACEMENT),
         ("App::PropertyLength", "Circumradius", "Connectors", QT_TRANSLATE_NOOP("App::Property", "Preferred connector circumradius (thin sections get smaller ones)"), 5.0, 0),
         ("App::PropertyLength", "MinCircumradius", "Connectors", QT_TRANSLATE_NOOP("App::Property", "Smallest circumradius a thin section may take"), 2.0, ON_PLACEMENT),
@@ -194,27 +206,43 @@ class Piece(Proxy):
 
     def execute(self, obj):
         fuzz = obj.Chop.BooleanFuzz.Value
-        raw = shapes.cut_piece(source_shape(obj.Chop.Source), self.steps(obj), fuzz)
-        shape, issues = Connector.apply(raw, obj, obj.Connectors, fuzz)
+        raw, memo = self.cut(obj, fuzz)
+        # labels first: they keep MinWall clear of every connector's footprint, so they and the
+        # connectors' booleans never meet, and an edit of a connector's size or clearance
+        # redoes the connector booleans alone on the labelled piece kept from before
+        labelled = self.labelled(obj, raw, memo=memo)
+        shape, issues = Connector.apply(raw, obj, obj.Connectors, fuzz, onto=labelled)
         obj.ConnectorIssues = issues
-        shape = self.labelled(obj, shape)
         # FreeCAD puts a feature's Placement on the shape it is given: give it the shape's own
         # (an uncut piece keeps the source's placement; cut ones come out of OCC placed already).
         obj.Placement = shape.Placement
         obj.Shape = shape
         self.set_pose(obj, shapes.print_pose(shape, Chop.printer(obj.Chop), self.known_frames(obj)))
 
+    def cut(self, obj, fuzz):
+        """(the piece cut from the source, before labels and connectors; a memo of the label
+        work done on it), both kept in this session while the source shape, the piece's cut
+        planes and the fuzz stay as they are."""
+        source = source_shape(obj.Chop.Source)
+        steps = self.steps(obj)
+        key = (tuple(steps), fuzz, tuple(source.Placement.toMatrix().A))
+        kept = getattr(self, "_cut", None)
+        if kept is None or kept[1] != key or not kept[0].isPartner(source):
+            kept = self._cut = (source, key, shapes.cut_piece(source, steps, fuzz), {})
+        return kept[2], kept[3]
+
     @staticmethod
-    def labelled(obj, shape, mesh=None):
+    def labelled(obj, shape, mesh=None, memo=None):
         """The shape (or trimesh ``mesh``) with the Chop's labels debossed, when Labels is on;
-        records LabelNotes and LabelVolume."""
+        records LabelNotes and LabelVolume. ``memo``: a dict of label work on this very shape
+        (labels.label_piece)."""
         chop = obj.Chop
         if not getattr(chop, "Labels", False):
             obj.LabelNotes, obj.LabelVolume, obj.LabelOutlines = [], 0.0, ""
             return mesh if mesh is not None else shape
         from . import labels
         result, notes, removed, placed = labels.label_piece(
-            obj, shape, mesh, chop.LabelHeight.Value, chop.LabelDepth.Value)
+            obj, shape, mesh, chop.LabelHeight.Value, chop.LabelDepth.Value, memo)
         obj.LabelNotes, obj.LabelVolume = notes, removed
         obj.LabelOutlines = json.dumps(placed) if placed else ""
         return result
@@ -301,11 +329,12 @@ class Connector(Proxy):
                  core_joints.tools(Connector.size(c), Connector.role(c, piece))) for c in connectors]
 
     @staticmethod
-    def apply(raw, piece, connectors, fuzz=0.0):
-        """The piece's shape with its pegs fused and its sockets or holes cut, and the problems
-        found on the B-rep: a socket (or hole) without MinWall of this piece's material around
-        it, or a peg whose footprint is not on this piece's face. ``fuzz``: the Chop's
-        BooleanFuzz (0: exact booleans)."""
+    def apply(raw, piece, connectors, fuzz=0.0, onto=None):
+        """The piece's shape (``onto``, default ``raw``: the piece as cut, perhaps labelled
+        since) with its pegs fused and its sockets or holes cut, and the problems found on the
+        B-rep ``raw``: a socket (or hole) without MinWall of this piece's material around it,
+        or a peg whose footprint is not on this piece's face. ``fuzz``: the Chop's BooleanFuzz
+        (0: exact booleans)."""
         fuzzy = (fuzz,) if fuzz else ()
         fuse, cut, checks = [], [], []
         tools = Connector.tools(piece, connectors)
@@ -317,7 +346,7 @@ class Connector(Proxy):
                   for (c, _, size, (_, _, _, what)), check, outside
                   in zip(tools, checks, _outside(checks, raw, fuzzy))
                   if outside > 1e-4 * check.Volume]
-        shape = raw
+        shape = raw if onto is None else onto
         if fuse:
             shape = shape.fuse(fuse, *fuzzy)
         if cut:

@@ -9,6 +9,7 @@ font that lacks it. Lengths in mm. A label that cannot be placed raises LabelSki
 """
 
 import functools
+import math
 import os
 import shutil
 import subprocess
@@ -26,6 +27,7 @@ import Part
 DEPTH_MM = 0.6
 MIN_HEIGHT_MM = 5.0
 MAX_HEIGHT_MM = 12.0
+KEEPOUT_STEP_MM = 0.5       # a socket's clearance, as labels keep clear of it, is rounded up to this
 
 _FONTS = ("/usr/share/fonts/truetype/dejavu/DejaVuSans-Bold.ttf",
           "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf")
@@ -377,13 +379,30 @@ def keepouts(piece, plane, normal, offset):
         if c.Cut != plane:
             continue
         centre = _to_uv([tuple(features.Connector.placement(c).Base)], frame)[0]
-        # a peg's footprint is its own size; a socket, groove or hole is a clearance larger
-        grown = 0.0 if features.Connector.role(c, piece) == "male" else c.Clearance.Value
+        # a peg's footprint is its own size; a socket, groove or hole (a dowel's, on either
+        # piece) is a clearance larger: rounded up to KEEPOUT_STEP_MM, so that an edit of the
+        # clearance by a tenth leaves the labels where they were, and their cuts with them
+        peg = features.Connector.role(c, piece) == "male" and c.Type != "Dowel"
+        grown = 0.0 if peg else math.ceil(c.Clearance.Value / KEEPOUT_STEP_MM) * KEEPOUT_STEP_MM
         discs.append(shapely.Point(centre).buffer(c.Circumradius.Value + grown))
     return discs
 
 
-def label_piece(piece, shape, mesh=None, height=MAX_HEIGHT_MM, depth=DEPTH_MM):
+def _memoized(memo, key, make):
+    """make(), or what it gave (or raised: a LabelSkipped) for ``key`` before in ``memo``."""
+    if memo is None:
+        return make()
+    if key not in memo:
+        try:
+            memo[key] = make()
+        except LabelSkipped as reason:
+            memo[key] = reason
+    if isinstance(memo[key], LabelSkipped):
+        raise memo[key]
+    return memo[key]
+
+
+def label_piece(piece, shape, mesh=None, height=MAX_HEIGHT_MM, depth=DEPTH_MM, memo=None):
     """The piece's shape (or ``mesh``, a trimesh, for a mesh piece) with a label debossed into
     each of its cut faces (texts), clear of connectors and edges by the chop's MinWall and with
     at least MinWall of material behind it; returns (shape or mesh, notes, removed volume mm³,
@@ -391,17 +410,25 @@ def label_piece(piece, shape, mesh=None, height=MAX_HEIGHT_MM, depth=DEPTH_MM):
     "polygons": [[outer ring, hole rings…]]} (chop.scad cuts the same). A label without room is
     a note ("Cut 2: skipped: …"), never an error. Each label keeps MinWall from its own face's
     edges, so labels on faces that meet never touch: a solid's are placed on the piece as it is
-    and cut in one boolean."""
+    and cut in one boolean. ``memo``: a dict kept with this very B-rep ``shape``, in which each
+    region, placement, check and cut is done once for the same inputs (an edit of a clearance
+    moves a label only if its keep-outs now reach it)."""
     wall = piece.Chop.MinWall.Value
+    if mesh is not None:
+        memo = None
     notes, found = [], []
     for plane, normal, offset, text in texts(piece):
         try:
-            region = (mesh_cut_face_region(mesh, normal, offset) if mesh is not None
-                      else cut_face_region(shape, normal, offset))
+            plane_key = (*map(float, normal), float(offset))
+            region = _memoized(memo, ("region", plane_key), lambda: (
+                mesh_cut_face_region(mesh, normal, offset) if mesh is not None
+                else cut_face_region(shape, normal, offset)))
             if region.is_empty:
                 continue        # an earlier cut's plane that this piece does not reach
-            outline, size = place(region, keepouts(piece, plane, normal, offset), text, wall,
-                                  max_height=max(height, MIN_HEIGHT_MM))
+            discs = keepouts(piece, plane, normal, offset)
+            outline, size = _memoized(
+                memo, ("place", region.wkb, tuple(d.wkb for d in discs), text, wall, height),
+                lambda: place(region, discs, text, wall, max_height=max(height, MIN_HEIGHT_MM)))
             found.append((plane, normal, offset, text, outline, size))
         except LabelSkipped as reason:
             notes.append(f"{plane.Label}: '{text}' skipped: {reason}")
@@ -409,8 +436,9 @@ def label_piece(piece, shape, mesh=None, height=MAX_HEIGHT_MM, depth=DEPTH_MM):
         from ..core import meshcut
         solid = meshcut.to_manifold(mesh)       # once for every label's check
     fuzz = 0.0 if mesh is not None else piece.Chop.BooleanFuzz.Value
-    kept = [f for f in found if _thick_behind(shape, solid if mesh is not None else None, f,
-                                              depth, wall, fuzz)]
+    kept = [f for f in found if _memoized(
+        memo, ("behind", *map(float, f[1]), float(f[2]), f[4].wkb, depth, wall, fuzz),
+        lambda: _thick_behind(shape, solid if mesh is not None else None, f, depth, wall, fuzz))]
     for plane, _, _, text, _, _ in found:
         if not any(k[0] is plane for k in kept):
             notes.append(f"{plane.Label}: '{text}' skipped: less than {depth:g} + {wall:g} mm "
@@ -425,8 +453,10 @@ def label_piece(piece, shape, mesh=None, height=MAX_HEIGHT_MM, depth=DEPTH_MM):
         removed = before - mesh.volume
     elif kept:
         try:
-            shape = deboss_solids(shape, [(n, d, outline) for _, n, d, _, outline, _ in kept],
-                                  depth, fuzz)
+            cuts = [(n, d, outline) for _, n, d, _, outline, _ in kept]
+            key = tuple((*map(float, n), float(d), o.wkb) for n, d, o in cuts)
+            shape = _memoized(memo, ("deboss", key, depth, fuzz),
+                              lambda: deboss_solids(shape, cuts, depth, fuzz))
             removed = sum(outline.area for *_, outline, _ in kept) * depth
         except LabelSkipped as reason:
             notes += [f"{plane.Label}: '{text}' skipped: {reason}" for plane, _, _, text, _, _
