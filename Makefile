@@ -7,7 +7,7 @@ SYSTEM_PYTHON ?= /usr/bin/python3
 VENV := .venv
 STAMP := $(VENV)/.installed
 
-.PHONY: setup system demo test test-freecad1 test-freecad-1.1 bench bench-connectors bench-limits bench-shells bench-openscad bench-print bench-memory corpus fuzz clean
+.PHONY: setup system demo test test-freecad1 test-freecad-1.1 bench bench-connectors bench-limits bench-shells bench-openscad bench-print bench-edits bench-memory corpus fuzz clean
 
 setup: system $(STAMP)
 
@@ -79,6 +79,11 @@ bench-print: setup
 # chop.scad (bench/openscad.md), and the README's picture of them.
 bench-openscad: setup
 	$(VENV)/bin/python bench/openscad.py --out bench
+
+# The loop after a chop, headless: Clearance edits, undo and redo on the sample bracket and the
+# corpus's SimpleChair (bench/edits.json; BASELINE=edits.json of an earlier commit: edits.md).
+bench-edits: setup
+	$(VENV)/bin/python bench/edits.py --out bench $(if $(BASELINE),--baseline $(BASELINE))
 
 # Memory and search time of one long session: ten chops of the sample bracket in one process and
 # in the GUI (bench/memory.md; the GUI / command line search ratio).
