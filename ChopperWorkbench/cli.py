@@ -9,12 +9,14 @@ import argparse
 import json
 import math
 import os
+import signal
 import sys
 import tempfile
 import time
 import traceback
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_STOPPED_EARLY = 3      # Ctrl-C during the search: the best plan so far was finished and written
 # A model that needs more pieces than this (by its volume alone) has the wrong units or printer:
 # the search would run for hours.
 MAX_PIECES = 1000
@@ -117,6 +119,11 @@ def _parser():
     chop.add_argument("--beam-width", type=int, default=search.beam_width, metavar="N",
                       help="trees kept at each search step; larger is slower and may find "
                       f"better cuts (default {search.beam_width})")
+    chop.add_argument("--time-limit", type=float, default=search.time_limit, metavar="S",
+                      help="seconds of beam search; then the best tree so far is finished one "
+                      "cut at a time, so every piece still fits (default: no limit). Ctrl-C "
+                      "during the search does the same at once (exit status "
+                      f"{EXIT_STOPPED_EARLY}); Ctrl-C twice stops without writing")
     chop.add_argument("--plane-spacing", type=float, default=search.plane_spacing, metavar="MM",
                       help="distance between candidate cut offsets, in mm (default "
                       f"{search.plane_spacing:g})")
@@ -249,6 +256,8 @@ def chop_command(args, say):
         raise UsageError("--density and --youngs-modulus must be positive")
     if args.normals < 1:
         raise UsageError("--normals must be at least 1")
+    if args.time_limit is not None and not args.time_limit > 0:
+        raise UsageError("--time-limit must be a positive number of seconds")
     from .core.connectors import ConnectorSettings
     joints = ConnectorSettings(args.connector, args.connector_radius,
                                min(args.min_connector_radius, args.connector_radius),
@@ -265,6 +274,7 @@ def chop_command(args, say):
                               **joints.search_room(),
                               upright=args.upright,
                               normal_count=args.normals, workers=args.workers,
+                              time_limit=args.time_limit,
                               density=args.density * 1e-9, youngs_modulus=args.youngs_modulus)
     try:
         with export.staged_folder(args.out, args.overwrite) as staging:
@@ -310,6 +320,7 @@ def chop_command(args, say):
     say(f"{pieces} pieces" + (f" and {pins} dowel pins" if pins else "")
         + f", {connectors} connectors, written to {os.path.abspath(args.out)} in "
         f"{time.perf_counter() - started:.1f} s")
+    stopped = [data["search"]["stopped"] for data in reports if data["search"]["stopped"]]
     glued = sum(len(data["sections_without_connector"]) for data in reports)
     if glued:
         what = (f"{glued} cross-section part(s) have no connector and must be glued (listed "
@@ -323,7 +334,45 @@ def chop_command(args, say):
                   "to accept glue there, or try a smaller --min-connector-radius or "
                   "--min-wall, or --connector none", file=sys.stderr)
             return EXIT_BAD_INPUT
-    return EXIT_OK
+    from .core.search import ASKED
+    return EXIT_STOPPED_EARLY if ASKED in stopped else EXIT_OK
+
+
+class _Hurry:
+    """Ctrl-C during the search: the first asks the search to finish its best tree now (it is
+    then written as usual), a second one interrupts (nothing is written)."""
+
+    def __init__(self):
+        self.asked = False
+
+    def __call__(self):
+        return self.asked
+
+    def __enter__(self):
+        self.previous = signal.signal(signal.SIGINT, self._interrupt)
+        return self
+
+    def __exit__(self, *exc):
+        signal.signal(signal.SIGINT, self.previous)
+
+    def _interrupt(self, signum, frame):
+        if self.asked:
+            raise KeyboardInterrupt
+        self.asked = True
+        print("chopper: Ctrl-C: finishing the best plan so far, one cut at a time (Ctrl-C "
+              "again to stop and write nothing)", file=sys.stderr, flush=True)
+
+
+def _search_line(seconds, settings, plan):
+    """The search's stage line: its time, and its time limit and whether it was reached."""
+    from .core.search import ASKED, TIME_LIMIT
+    limit = ("no time limit" if settings.time_limit is None
+             else f"time limit {settings.time_limit:g} s")
+    if plan.stopped == TIME_LIMIT:
+        limit += " reached: the best tree then was finished one cut at a time"
+    elif plan.stopped == ASKED:
+        limit += "; stopped by Ctrl-C: the best tree then was finished one cut at a time"
+    return f"search: {seconds:.1f} s ({limit})"
 
 
 def _chop_model(App, model, args, settings, joints, folder, say, started, load_s=0.0):
@@ -351,24 +400,31 @@ def _chop_model(App, model, args, settings, joints, folder, say, started, load_s
             from .cad import meshes
             source = doc.addObject("Mesh::Feature", "Source")
             source.Label, source.Mesh = model.label, meshes.to_freecad(model.mesh)
-            plan, search_info, mesh = document.plan_for_mesh(model.mesh, settings, progress)
+            with _Hurry() as hurry:
+                plan, search_info, mesh = document.plan_for_mesh(model.mesh, settings, progress,
+                                                                 should_hurry=hurry)
         else:
             source = doc.addObject("Part::Feature", "Source")
             source.Label, source.Shape = model.label, model.shape
-            plan, search_info, mesh = document.plan_for(
-                model.shape, settings, progress, avoid=args.avoid_faces,
-                prefer=args.prefer_faces)
+            with _Hurry() as hurry:
+                plan, search_info, mesh = document.plan_for(
+                    model.shape, settings, progress, avoid=args.avoid_faces,
+                    prefer=args.prefer_faces, should_hurry=hurry)
             if search_info.get("tessellation_closed"):
                 model.warnings.append(search_info["tessellation_closed"])
                 print(f"chopper: warning: {search_info['tessellation_closed']}", file=sys.stderr)
         searched = time.perf_counter()
+        say(_search_line(searched - started, settings, plan))
         layout = document.connector_layout(mesh, plan, settings.printer, joints,
                                            search_info["deflection_mm"])
         placed = time.perf_counter()
+        say(f"connectors: {placed - searched:.1f} s ({len(layout.connectors)} placed)")
         chop = document.build(doc, source, plan, settings, args.avoid_faces, args.prefer_faces,
                               layout, joints, labels=args.labels)
         _check_pieces(chop)
         built = time.perf_counter()
+        say(f"cutting: {built - placed:.1f} s ({len(document.pieces_of(chop))} pieces, their "
+            "connectors and labels)")
         poses = printing.print_poses(chop)
         files = export.write_pieces(chop, folder, mesh_step=args.step)
         print_ready = printing.write_print_ready(chop, folder, poses, model.label)
@@ -376,6 +432,7 @@ def _chop_model(App, model, args, settings, joints, folder, say, started, load_s
         doc_name = export.file_stem(model.label) + ".FCStd"
         doc.saveAs(os.path.join(folder, doc_name))
         exported = time.perf_counter()
+        say(f"export: {exported - built:.1f} s")
         timings = {"load": load_s, "search": searched - started, "connectors": placed - searched,
                    "connector_sites": layout.seconds["sites"],
                    "connector_annealing": layout.seconds["anneal"],
@@ -387,7 +444,8 @@ def _chop_model(App, model, args, settings, joints, folder, say, started, load_s
                 "plane_spacing_mm": args.plane_spacing, "normals": args.normals,
                 "connector": args.connector, "connector_radius_mm": args.connector_radius,
                 "min_connector_radius_mm": joints.min_radius, "weights": settings.weights,
-                "upright": args.upright, "workers": args.workers},
+                "upright": args.upright, "workers": args.workers,
+                "time_limit_s": settings.time_limit, "stopped": plan.stopped or None},
             "freecad": export.freecad_version(), "warnings": model.warnings, **print_ready},
             kind=model.kind, scad=model.scad, poses=poses)
         data["input"].update(scale=model.scale, solid=model.solid, object=model.object)

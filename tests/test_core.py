@@ -158,6 +158,34 @@ def test_search_partitions_a_long_bar_into_fitting_parts():
     assert total == pytest.approx(bar.volume, rel=1e-9)
 
 
+@pytest.mark.parametrize("limit, hurry, stopped", [(1e-9, None, "time limit"),
+                                                    (None, lambda: True, "asked")])
+def test_a_search_cut_short_finishes_its_best_tree_into_a_complete_plan(limit, hurry, stopped):
+    """Past the time limit (or asked to hurry, as by Ctrl-C) before its first step, the beam
+    keeps one tree and finishes it one cut at a time: every part still fits."""
+    bar = closed(trimesh.creation.box((700, 60, 60)))
+    widths = []
+    plan = search(bar, SearchSettings(printer=(200, 200, 200), beam_width=4, plane_spacing=10,
+                                      weights=BASIC, time_limit=limit),
+                  progress=lambda p: widths.append(len(p.beam)), should_hurry=hurry)
+    assert plan.stopped == stopped and Plan.from_dict(plan.to_dict()).stopped == stopped
+    assert widths and set(widths) == {1}           # one tree from the first step on
+    parts = {0: bar}
+    for cut in plan.cuts:
+        parts[cut.below], parts[cut.above] = cut_mesh(parts[cut.part], cut.normal, cut.offset)
+    assert len(plan.leaves) >= 4
+    for leaf in plan.leaves:
+        extents, _ = obb.extents_in_frame(parts[leaf].vertices, plan.print_frames[leaf])
+        assert obb.theta(extents, np.array([200.0] * 3))[0] == 1
+
+
+def test_a_search_without_a_limit_is_not_cut_short():
+    plan = search(closed(trimesh.creation.box((450, 60, 60))),
+                  SearchSettings(printer=(200, 200, 200), beam_width=2, plane_spacing=10,
+                                 weights=BASIC))
+    assert plan.stopped == ""
+
+
 def test_utilization_prefers_large_parts():
     """A 300 mm bar for a 200 mm printer: any cut gives two fitting parts; the utilization term
     makes the worst part as large as it can be, so the cut lands near the middle."""

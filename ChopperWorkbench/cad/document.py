@@ -53,13 +53,14 @@ def source_mesh(obj):
     return mesh, changes
 
 
-def plan_for(shape, settings, progress=None, should_stop=None, avoid=(), prefer=()):
+def plan_for(shape, settings, progress=None, should_stop=None, avoid=(), prefer=(),
+             should_hurry=None):
     """Run the search on a tessellation of the solid. The printer is shrunk by the tessellation's
     chord error on each side, so that a piece that fits as a mesh also fits as a B-rep.
-    ``avoid``/``prefer``: names of the shape's faces ("Face3") where seams should not / should go.
-    Returns (plan, info, the mesh searched)."""
+    ``avoid``/``prefer``: names of the shape's faces ("Face3") where seams should not / should go;
+    ``should_hurry``: see core.search.search. Returns (plan, info, the mesh searched)."""
     mesh, searched, info = search_input(shape, settings, avoid, prefer)
-    return search(mesh, searched, progress, should_stop), info, mesh
+    return search(mesh, searched, progress, should_stop, should_hurry), info, mesh
 
 
 def search_input(shape, settings, avoid=(), prefer=()):
@@ -126,11 +127,11 @@ def close_cracks(merged, face_of, allowed):
     return vertices, faces, note
 
 
-def plan_for_mesh(mesh, settings, progress=None, should_stop=None):
+def plan_for_mesh(mesh, settings, progress=None, should_stop=None, should_hurry=None):
     """Run the search on a closed mesh as it is: its pieces are cut from the same triangles, so
     the printer needs no margin beyond round-off."""
     mesh, searched, info = mesh_search_input(mesh, settings)
-    return search(mesh, searched, progress, should_stop), info, mesh
+    return search(mesh, searched, progress, should_stop, should_hurry), info, mesh
 
 
 def mesh_search_input(mesh, settings):
@@ -171,6 +172,8 @@ def build(doc, source_obj, plan, settings, avoid=(), prefer=(), layout=None, joi
         chop.PrinterX, chop.PrinterY, chop.PrinterZ = (float(v) for v in settings.printer)
         chop.BeamWidth = int(settings.beam_width)
         chop.PlaneSpacing = float(settings.plane_spacing)
+        chop.TimeLimit = float(settings.time_limit or 0.0)
+        chop.SearchStopped = plan.stopped
         for name, prop in features.Chop.WEIGHTS.items():
             setattr(chop, prop, float(settings.weights.get(name, 0.0)))
         if settings.upright is not None:
@@ -564,7 +567,7 @@ def chop_job(source, printer=(200.0, 200.0, 200.0), beam_width=_SEARCH["beam_wid
              prefer=(), connector=_JOINTS.kind, connector_radius=_JOINTS.radius,
              min_connector_radius=_JOINTS.min_radius, connector_length=_JOINTS.length,
              clearance=_JOINTS.clearance, depth_clearance=_JOINTS.depth_clearance,
-             min_wall=_JOINTS.min_wall, seed=_JOINTS.seed, labels=True):
+             min_wall=_JOINTS.min_wall, seed=_JOINTS.seed, labels=True, time_limit=None):
     """The ChopJob for a chop of ``source`` with the settings the task panel and the command
     line offer (their names and defaults: see `chopper chop --help`); ``weights``: {objective:
     α} over the defaults. Raises ValueError for a bad setting, ShapeError for a bad source."""
@@ -574,6 +577,7 @@ def chop_job(source, printer=(200.0, 200.0, 200.0), beam_width=_SEARCH["beam_wid
     joints.validate()
     settings = default_settings(joints, tuple(float(v) for v in printer))
     settings.beam_width, settings.plane_spacing = int(beam_width), float(plane_spacing)
+    settings.time_limit = float(time_limit) if time_limit else None     # 0 or None: no limit
     settings.weights = {**default_weights(connector != "none", upright is not None),
                         **(weights or {})}
     if upright is not None:

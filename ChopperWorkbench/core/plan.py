@@ -34,6 +34,7 @@ class Plan:
     leaves: list = field(default_factory=lambda: [0])  # part numbers of the pieces
     objective: dict = field(default_factory=dict)      # {"total": f, name: f_k ...}
     print_frames: dict = field(default_factory=dict)   # leaf -> (3, 3) frame the search fitted it in
+    stopped: str = ""         # why the beam search was cut short ("time limit", "asked"), or ""
 
     def path(self, leaf):
         """[(cut index, BELOW|ABOVE)] from the root down to ``leaf``."""
@@ -52,9 +53,11 @@ class Plan:
         return {"cuts": [c.to_dict() for c in self.cuts], "leaves": list(self.leaves),
                 "objective": {k: float(v) for k, v in self.objective.items()},
                 "print_frames": {str(k): np.asarray(v, float).tolist()
-                                 for k, v in self.print_frames.items()}}
+                                 for k, v in self.print_frames.items()},
+                "stopped": self.stopped}
 
     @classmethod
     def from_dict(cls, d):
         return cls([Cut.from_dict(c) for c in d["cuts"]], list(d["leaves"]), dict(d["objective"]),
-                   {int(k): np.asarray(v, float) for k, v in d.get("print_frames", {}).items()})
+                   {int(k): np.asarray(v, float) for k, v in d.get("print_frames", {}).items()},
+                   d.get("stopped", ""))

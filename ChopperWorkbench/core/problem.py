@@ -39,6 +39,8 @@ class SearchSettings:
     density: float = 1.24e-9                # tonne/mm³ (PLA)
     youngs_modulus: float = 3500.0          # MPa (PLA)
     workers: int = 0                        # processes for the normals; 0 = all cores
+    time_limit: float = None                # s of beam search; then the best tree is finished
+                                            # one cut at a time (None: no limit)
     start_method: str = None                # "fork" or "spawn"; None: search.default_start_method
 
     def validate(self):
@@ -50,6 +52,8 @@ class SearchSettings:
             raise ValueError("the number of normals must be at least 1")
         if not self.plane_spacing > 0:
             raise ValueError("plane spacing must be a positive length in mm")
+        if self.time_limit is not None and not self.time_limit > 0:
+            raise ValueError("the time limit must be a positive number of seconds")
         unknown = set(self.weights) - {o.name for o in objectives.ALL_OBJECTIVES}
         if unknown:
             raise ValueError(f"unknown objective weight(s): {', '.join(sorted(unknown))}")

@@ -186,11 +186,17 @@ class Progress:
     cuts: list = ()           # [((3,) normal, offset mm)] of the best tree's cuts, for a preview
 
 
-def search(mesh, settings, progress=None, should_stop=None):
+TIME_LIMIT, ASKED = "time limit", "asked"      # Plan.stopped: why the beam was cut short
+
+
+def search(mesh, settings, progress=None, should_stop=None, should_hurry=None):
     """Find a BSP of planar cuts after which every part of ``mesh`` fits the printer.
 
     mesh: closed outward trimesh in mm (see part.prepare_mesh). progress(Progress) is called after
-    each beam step; should_stop() returning True raises Cancelled. Returns a Plan."""
+    each beam step; should_stop() returning True raises Cancelled. Past settings.time_limit, or
+    once should_hurry() returns True (checked between steps), the beam keeps only its best tree
+    and finishes it one cut at a time (a complete plan: every part fits), or stops at once if
+    a finished tree is in it; Plan.stopped then says why. Returns a Plan."""
     started = time.perf_counter()
     problem = Problem(mesh, settings)
     root = Part.from_mesh(mesh, problem)
@@ -202,8 +208,16 @@ def search(mesh, settings, progress=None, should_stop=None):
     max_steps = 4 * root.theta + 50  # each step adds a part; far past any sensible count
     step = 0
     evaluator = _Evaluator(problem, should_stop)
+    width, stopped = settings.beam_width, ""
     try:
         while not all(tree.done for tree in beam):
+            if not stopped:
+                stopped = _hurry(settings, started, should_hurry)
+                if stopped:           # the best tree, a finished one first, carries on alone
+                    width = 1
+                    beam = [min(beam, key=lambda t: (not t.done, t.score))]
+                    if beam[0].done:
+                        break
             step += 1
             if step > max_steps:
                 raise SearchError(f"no plan after {max_steps} cuts; try a larger printer volume")
@@ -218,7 +232,7 @@ def search(mesh, settings, progress=None, should_stop=None):
                     rejections[name] = rejections.get(name, 0) + n
             finished = [tree for tree in beam if tree.done]
             children.sort(key=lambda t: t.score)
-            beam = finished + children[:max(settings.beam_width - len(finished), 0)]
+            beam = finished + children[:max(width - len(finished), 0)]
             if not beam:
                 raise SearchError(_rejection_advice(problem, rejections))
             if progress:
@@ -233,7 +247,14 @@ def search(mesh, settings, progress=None, should_stop=None):
     best = min(beam, key=lambda t: t.score)
     return Plan(cuts=list(best.cuts), leaves=list(best.leaves),
                 objective={"total": best.score, **best.scores},
-                print_frames={i: best.parts[i].frame for i in best.leaves})
+                print_frames={i: best.parts[i].frame for i in best.leaves}, stopped=stopped)
+
+
+def _hurry(settings, started, should_hurry):
+    """Why the beam search should finish its best tree now ("" to go on)."""
+    if settings.time_limit is not None and time.perf_counter() - started > settings.time_limit:
+        return TIME_LIMIT
+    return ASKED if should_hurry and should_hurry() else ""
 
 
 def _rejection_advice(problem, rejections):

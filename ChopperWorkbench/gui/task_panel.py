@@ -84,6 +84,7 @@ class ChopTaskPanel:
         """The user's preferred settings, or every setting of the Chop being edited."""
         values = preferences.defaults()
         values.update(connector_type="auto", depth_clearance=0.3, connector_length=0.0,
+                      time_limit=0.0,
                       min_wall=1.2, seed=0, labels=True, upright=None, structure=1.0,
                       weights=default_weights(), avoid=[], prefer=[], result=None)
         if previous is None:
@@ -100,6 +101,7 @@ class ChopTaskPanel:
         values.update(
             printer=printer, printer_name=named[0] if named else CUSTOM,
             beam_width=previous.BeamWidth, plane_spacing=previous.PlaneSpacing.Value,
+            time_limit=previous.TimeLimit,
             connector_radius=radius, min_connector_radius=previous.MinCircumradius.Value,
             clearance=previous.Clearance.Value, depth_clearance=previous.DepthClearance.Value,
             connector_type=previous.ConnectorType.lower(),
@@ -181,8 +183,14 @@ class ChopTaskPanel:
                                                      "is finer and slower"))
         for box in (self.beam, self.spacing):
             box.valueChanged.connect(self._printer_changed)
+        self.time_limit = _spin(defaults["time_limit"], 0.0, 24 * 3600.0, 10.0, 0, " s")
+        self.time_limit.setSpecialValueText(translate("Chopper", "No limit"))
+        self.time_limit.setToolTip(translate(
+            "Chopper", "Seconds of search; then the best plan so far is finished one cut at a "
+                       "time, so every piece still fits"))
         grid.addRow(translate("Chopper", "Beam width"), self.beam)
         grid.addRow(translate("Chopper", "Plane spacing"), self.spacing)
+        grid.addRow(translate("Chopper", "Time limit"), self.time_limit)
 
         joints, grid = _group(translate("Chopper", "Connectors"), layout)
         self.kind = QtGui.QComboBox()
@@ -337,7 +345,8 @@ class ChopTaskPanel:
         if kind == "none":
             weights["connector"] = 0.0
         return dict(printer=self.printer(), beam_width=self.beam.value(),
-                    plane_spacing=self.spacing.value(), weights=weights, upright=upright,
+                    plane_spacing=self.spacing.value(), time_limit=self.time_limit.value(),
+                    weights=weights, upright=upright,
                     avoid=list(self.avoid), prefer=list(self.prefer), connector=kind,
                     connector_radius=self.radius.value(),
                     min_connector_radius=self.min_radius.value(),
