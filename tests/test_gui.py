@@ -70,6 +70,9 @@ try:
     box = doc.addObject("Part::Box", "Box")
     doc.recompute()
     view = Gui.ActiveDocument.ActiveView
+    # FreeCAD 1.1 animates camera moves: a saveImage straight after one drew the
+    # box from the front, as the animation had not run yet
+    view.setAnimationEnabled(False)
     view.viewIsometric()
     view.fitAll()
     Gui.Selection.clearSelection()
@@ -294,7 +297,9 @@ def test_chop_with_dependencies(bare, tmp_path):
     assert result["undo_after_cancel"] == []
     assert result["panel_closed"] is True
     # The printer presets of real machines, then a chop through the panel's OK.
-    assert {"Prusa MK4", "Bambu Lab A1 mini", "Voron 2.4", "Custom"} <= set(result["presets"])
+    # (each with the size it stands for)
+    assert {"Prusa MK4 (250 x 210 x 220 mm)", "Bambu Lab A1 mini (180 x 180 x 180 mm)",
+            "Voron 2.4 (350 x 350 x 340 mm)", "Custom"} <= set(result["presets"])
     added = [n for n in result["objects_after"] if n not in result["objects_before"]]
     assert result["boxes"] == [], "Chop failed in the GUI: %s" % result["boxes"]
     assert added, result["status"]

@@ -99,6 +99,9 @@ try:
     bar = doc.addObject("Part::Box", "Bar")
     bar.Length, bar.Width, bar.Height = 300, 100, 50
     doc.recompute()
+    # FreeCAD 1.1 animates camera moves: a saveImage straight after one drew the
+    # model from the front, as the animation had not run yet
+    view.setAnimationEnabled(False)
     view.viewIsometric()
     view.fitAll()
     before = [o.Name for o in doc.Objects]
@@ -123,7 +126,7 @@ try:
                    "status": panel.status.text(), "running": panel.running,
                    "least": panel.geometry.least((1.0, 1.0, 1.0))}
     panel.preset.setCurrentIndex([panel.preset.itemText(i) for i in
-                                  range(panel.preset.count())].index("Prusa MINI"))
+                                  range(panel.preset.count())].index("Prusa MINI (180 x 180 x 180 mm)"))
     res["valid_again"] = {"estimate": panel.estimate.text(),
                           "sizes": [b.value() for b in panel.size],
                           "theta0": panel.geometry.theta0(panel.printer()),
@@ -326,7 +329,7 @@ def test_search_runs_in_a_worker_process_of_freecads_python(gui):
 
 
 def test_sizes_are_refused_as_typed(gui):
-    assert "At least 1 pieces" in gui["estimate_initial"] or "At least" in gui["estimate_initial"]
+    assert "At least" in gui["estimate_initial"]
     zero = gui["zero"]
     assert "more than 0 mm" in zero["estimate"]
     assert zero["accepted"] is False and zero["running"] is False
@@ -339,7 +342,8 @@ def test_sizes_are_refused_as_typed(gui):
     assert valid["sizes"] == [180.0, 180.0, 180.0]
     # 300 x 100 x 50 mm: 1.5e6 mm³ fits one 180 mm cube by volume; its box needs 2 of them.
     assert valid["least"] == 1 and valid["theta0"] == 2
-    assert "At least 1 pieces" in valid["estimate"] and "(Θ0)" in valid["estimate"]
+    assert "At least 1 piece (by volume)" in valid["estimate"]         # one, not "1 pieces"
+    assert "spans 2 printer volumes" in valid["estimate"] and "Θ" not in valid["estimate"]
     assert gui["objects_after_refusals"] == ["Bar"]
 
 
@@ -365,7 +369,7 @@ def test_chop_is_recorded_and_rerun_restores_every_setting(gui):
     assert chosen["avoid"] == ["Face1"] and chosen["prefer"] == ["Face3", "Face4"]
     assert chosen["upright"] == [0.0, 1.0, 0.0] and chosen["seed"] == 7
     assert rerun == chosen
-    assert gui["rerun_preset"] == "Prusa MINI"
+    assert gui["rerun_preset"] == "Prusa MINI (180 x 180 x 180 mm)"     # its size shown
     assert gui["rerun_last_result"] and "f = " in gui["rerun_last_result"][0]
     # The macro line: the same pipeline, giving the same Chop, and without the plan the same
     # search.

@@ -100,6 +100,9 @@ try:
     res["unattached"] = [o.Name for o in objs if o.ViewObject.Proxy is None]
 
     view = Gui.ActiveDocument.ActiveView
+    # FreeCAD 1.1 animates camera moves: a saveImage straight after one drew the
+    # model from the front, as the animation had not run yet
+    view.setAnimationEnabled(False)
     view.viewIsometric()
     view.fitAll()
     Gui.Selection.clearSelection()

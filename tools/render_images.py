@@ -42,6 +42,9 @@ def camera(turn=0, tilt=0):
     """The isometric camera turned `turn` degrees about world Z and tilted `tilt` degrees
     about its own horizontal axis (positive: from lower down)."""
     view = Gui.ActiveDocument.ActiveView
+    # FreeCAD 1.1 animates camera moves: a saveImage straight after one drew the
+    # model from the front, as the animation had not run yet
+    view.setAnimationEnabled(False)
     view.viewIsometric()
     return App.Rotation(App.Vector(0, 0, 1), turn).multiply(
         view.getCameraOrientation()).multiply(App.Rotation(App.Vector(1, 0, 0), tilt))

@@ -160,7 +160,8 @@ class ExportCommand:
                      type(exc).__name__ + (": " + lines[0] if lines else ""))
             return
         QtGui.QApplication.restoreOverrideCursor()
+        written = sum(len(files) for _, _, files in os.walk(folder))   # the plates' too
         FreeCAD.Console.PrintMessage(
-            translate("Chopper", "Chopper: {0} files written to {1}").format(len(paths), folder)
+            translate("Chopper", "Chopper: {0} files written to {1}").format(written, folder)
             + "\n")
 

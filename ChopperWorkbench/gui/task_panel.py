@@ -156,8 +156,8 @@ class ChopTaskPanel:
         printer, grid = _group(translate("Chopper", "Printer"), layout)
         self.preset = QtGui.QComboBox()
         self.presets = preferences.all_presets()
-        for name, _ in self.presets:
-            self.preset.addItem(name)
+        for name, size in self.presets:     # the name, and the size it stands for
+            self.preset.addItem(f"{name} ({' x '.join(f'{v:g}' for v in size)} mm)")
         self.preset.addItem(translate("Chopper", CUSTOM))
         # From 0, so that a 0 typed is refused with a message rather than silently clamped.
         self.size = [_spin(v, 0.0, MAX_SIDE, 5.0, 1) for v in defaults["printer"]]
@@ -304,11 +304,14 @@ class ChopTaskPanel:
             return
         printer = self.printer()
         least, theta0 = g.least(printer), g.theta0(printer)
-        self.estimate.setText(translate(
-            "Chopper", "At least {0} pieces (by volume); its box takes {1} printer volumes "
-                       "(Θ0). Search: roughly {2}.")
-            .format(least, theta0, _duration(g.seconds(printer, self.beam.value(),
-                                                       self.spacing.value()))))
+        pieces = (translate("Chopper", "At least 1 piece") if least == 1 else
+                  translate("Chopper", "At least {0} pieces").format(least))
+        boxes = (translate("Chopper", "its bounding box fits in 1 printer volume") if theta0 == 1
+                 else translate("Chopper", "its bounding box spans {0} printer volumes")
+                 .format(theta0))
+        self.estimate.setText(translate("Chopper", "{0} (by volume); {1}. Search: roughly {2}.")
+                              .format(pieces, boxes, _duration(g.seconds(
+                                  printer, self.beam.value(), self.spacing.value()))))
 
     def printer(self):
         return tuple(box.value() for box in self.size)
