@@ -8,6 +8,7 @@ Set up as tests/test_gui_tools.py: the addon given with -M, the venv's site-pack
 the user AdditionalPythonPackages folder, a throw-away HOME."""
 
 import json
+import re
 import subprocess
 import sys
 import time
@@ -314,9 +315,11 @@ finally:
 @pytest.fixture(scope="module")
 def gui(tmp_path_factory):
     """One FreeCAD GUI run of GUI_SCRIPT: its result dict."""
-    result, _ = run_gui_script(GUI_SCRIPT, tmp_path_factory.mktemp("gui_search"), TIMEOUT_S, {
+    result, log = run_gui_script(GUI_SCRIPT, tmp_path_factory.mktemp("gui_search"), TIMEOUT_S, {
         "CHOPPER_BRACKET": str(BRACKET), "CHOPPER_BRACKET_PRINTER": json.dumps(BRACKET_PRINTER)})
     assert result["boxes"] == [], result["boxes"]
+    result["stage_lines"] = [line for line in log.splitlines()   # the Report view's lines
+                             if "Chopper:" in line and "cutting" in line]
     return result
 
 
@@ -374,6 +377,9 @@ def test_chop_is_recorded_and_rerun_restores_every_setting(gui):
     # The macro line: the same pipeline, giving the same Chop, and without the plan the same
     # search.
     assert gui["console_chop_lines"] >= 1 and gui["console_has_import"] is True
+    # the stages' times in the Report view, the search apart from the cutting
+    stages = gui["stage_lines"][0]
+    assert re.search(r"search [0-9.]+ s, connectors [0-9.]+ s, cutting [0-9.]+ s", stages)
     assert gui["after_undo"] == ["Bar"]
     assert gui["replayed_plan"] == gui["plan"]
     assert gui["replayed_pieces"] == gui["pieces"]

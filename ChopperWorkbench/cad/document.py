@@ -472,6 +472,7 @@ class ChopJob:
                 "and select one")
         self.plan = self.layout = None
         self.seconds = 0.0
+        self.stages = {}             # seconds of each stage: search, connectors, cutting
 
     def run(self, progress=None, should_stop=None, plan=None):
         """Search (unless given the ``plan`` an earlier search with these settings found: see
@@ -482,9 +483,12 @@ class ChopJob:
                                                                should_stop)
         if info.get("tessellation_closed"):
             App.Console.PrintWarning(f"Chopper: {info['tessellation_closed']}\n")
+        searched_at = time.perf_counter()
         self.layout = connector_layout(mesh, self.plan, self.settings.printer, self.joints,
                                        info["deflection_mm"])
         self.seconds = time.perf_counter() - started
+        self.stages = {"search": searched_at - started, "connectors": self.seconds
+                       - (searched_at - started)}
 
     def search(self, progress=None, should_stop=None):
         """Only the search: returns the plan (``run(plan=...)`` then places the connectors)."""
@@ -529,6 +533,7 @@ class ChopJob:
             repaired = doc.addObject("Mesh::Feature", "Repaired")
             repaired.Label = f"{self.source.Label} (repaired)"
             repaired.Mesh = meshes.to_freecad(self.mesh)
+        started = time.perf_counter()
         try:
             chop = build(doc, repaired or self.source, self.plan, self.settings, self.avoid,
                          self.prefer, layout=self.layout, joints=self.joints,
@@ -537,9 +542,13 @@ class ChopJob:
             if repaired is not None:
                 doc.removeObject(repaired.Name)
             raise
-        App.Console.PrintMessage(f"Chopper: {len(self.plan.leaves)} pieces, "
-                                 f"{len(self.layout.connectors)} connectors in "
-                                 f"{self.seconds:.1f} s\n")
+        self.stages["cutting"] = time.perf_counter() - started
+        stopped = {"time limit": " (time limit reached)", "asked": " (cut short)"}.get(
+            self.plan.stopped, "")
+        App.Console.PrintMessage(
+            f"Chopper: {len(self.plan.leaves)} pieces, {len(self.layout.connectors)} connectors; "
+            + ", ".join(f"{stage} {seconds:.1f} s" + (stopped if stage == "search" else "")
+                        for stage, seconds in self.stages.items()) + "\n")
         for component, reason in self.layout.missing():
             App.Console.PrintWarning(f"Chopper: cut {component.cut + 1}: a section of "
                                      f"{component.area:.0f} mm² has no connector: {reason}\n")
