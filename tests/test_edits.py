@@ -1,7 +1,7 @@
 """Edits of a chop rebuild only what they change: a piece keeps its cut from the source and its
 labels across edits of its connectors, so a clearance edit redoes the connector booleans alone,
-a moved connector redoes its two pieces alone, and undo and redo cut nothing again. Each result
-is the one a rebuild from nothing gives."""
+a moved connector redoes its two pieces alone, and undo and redo find the pieces made before.
+Each result is the one a rebuild from nothing gives."""
 
 import pytest
 
@@ -10,11 +10,17 @@ from test_joints import chop_bar
 
 @pytest.fixture
 def counted(monkeypatch):
-    """{"cut": cuts of a piece from the source, "pieces": [names of the pieces recomputed]},
-    counted around the real functions (they still run)."""
+    """{"cut": cuts of a piece from the source, "pieces": [names of the pieces recomputed],
+    "joined": pieces joined to their connectors}, counted around the real functions (they
+    still run)."""
     from ChopperWorkbench.cad import features, shapes
-    seen = {"cut": 0, "pieces": []}
+    seen = {"cut": 0, "pieces": [], "joined": 0}
     cut_piece, execute = shapes.cut_piece, features.Piece.execute
+    apply = features.Connector.apply
+
+    def counting_apply(*args, **kwargs):
+        seen["joined"] += 1
+        return apply(*args, **kwargs)
 
     def counting_cut(*args, **kwargs):
         seen["cut"] += 1
@@ -26,6 +32,7 @@ def counted(monkeypatch):
 
     monkeypatch.setattr(shapes, "cut_piece", counting_cut)
     monkeypatch.setattr(features.Piece, "execute", counting_execute)
+    monkeypatch.setattr(features.Connector, "apply", staticmethod(counting_apply))
     return seen
 
 
@@ -88,7 +95,7 @@ def test_a_moved_connector_redoes_its_two_pieces_alone(doc, counted):
     _assert_same(_shapes(chop), _rebuilt_from_nothing(chop))
 
 
-def test_undo_and_redo_of_an_edit_cut_nothing_again(doc, counted):
+def test_undo_and_redo_of_an_edit_make_no_boolean(doc, counted):
     chop, _ = chop_bar(doc)
     doc.UndoMode = 1
     original = _shapes(chop)
@@ -97,7 +104,7 @@ def test_undo_and_redo_of_an_edit_cut_nothing_again(doc, counted):
     doc.commitTransaction()
     doc.recompute()
     edited = _shapes(chop)
-    counted["cut"] = 0
+    counted["cut"] = counted["joined"] = 0
     doc.undo()
     doc.recompute()
     assert chop.Clearance.Value == pytest.approx(0.2)
@@ -106,4 +113,5 @@ def test_undo_and_redo_of_an_edit_cut_nothing_again(doc, counted):
     doc.recompute()
     assert chop.Clearance.Value == pytest.approx(0.35)
     _assert_same(_shapes(chop), edited)
-    assert counted["cut"] == 0
+    # each piece as it was before is kept: no boolean at all
+    assert counted["cut"] == 0 and counted["joined"] == 0

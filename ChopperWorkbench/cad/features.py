@@ -9,6 +9,7 @@ Piece → Connector → CutPlane, Piece → Chop; a Connector's links to its two
 nesting under the Chop is drawn by its view provider (claimChildren)."""
 
 import json
+from collections import OrderedDict
 
 import numpy as np
 
@@ -19,6 +20,8 @@ from ..core import joints as core_joints
 from . import joints, shapes
 
 Z = App.Vector(0, 0, 1)
+# Joined pieces (with their connectors) each piece keeps for undo, redo and edits back
+JOINED_KEPT = 4
 
 # lupdate finds the property tooltips by this name; FreeCAD's property editor translates them in
 # the "App::Property" context. Without the GUI's Qt (a plain-Python import) it is the identity.
@@ -213,13 +216,25 @@ class Piece(Proxy):
         # connectors' booleans never meet, and an edit of a connector's size or clearance
         # redoes the connector booleans alone on the labelled piece kept from before
         labelled = self.labelled(obj, raw, memo=memo)
-        shape, issues = Connector.apply(raw, obj, obj.Connectors, fuzz, onto=labelled)
+        # the last few joined results, by what the connectors are: an undo, a redo or an edit
+        # back to an earlier value finds its piece (and pose) made already
+        key = ("joined", id(labelled), Chop.printer(obj.Chop).tobytes(),
+               tuple(Connector.key(c, obj) for c in obj.Connectors))
+        joined = memo.setdefault("joined", OrderedDict())
+        if key not in joined:
+            shape, issues = Connector.apply(raw, obj, obj.Connectors, fuzz, onto=labelled)
+            joined[key] = (labelled, shape, issues, shapes.print_pose(
+                shape, Chop.printer(obj.Chop), self.known_frames(obj)))
+            while len(joined) > JOINED_KEPT:
+                joined.popitem(last=False)
+        joined.move_to_end(key)
+        _, shape, issues, pose = joined[key]
         obj.ConnectorIssues = issues
         # FreeCAD puts a feature's Placement on the shape it is given: give it the shape's own
         # (an uncut piece keeps the source's placement; cut ones come out of OCC placed already).
         obj.Placement = shape.Placement
         obj.Shape = shape
-        self.set_pose(obj, shapes.print_pose(shape, Chop.printer(obj.Chop), self.known_frames(obj)))
+        self.set_pose(obj, pose)
 
     def cut(self, obj, fuzz):
         """(the piece cut from the source, before labels and connectors; a memo of the label
@@ -323,6 +338,12 @@ class Connector(Proxy):
         if obj.Type == "Dowel":
             return "above" if obj.Female == piece else "below"
         return "male" if obj.Male == piece else "female"
+
+    @staticmethod
+    def key(obj, piece):
+        """What the connector's booleans on ``piece`` are made of, as a hashable value."""
+        return (obj.Name, Connector.role(obj, piece), tuple(Connector.placement(obj).toMatrix().A),
+                tuple(vars(Connector.size(obj)).values()))
 
     @staticmethod
     def tools(piece, connectors):
