@@ -254,6 +254,25 @@ try:
     res["objects_before_cancel"] = objects
     res["undo_after_cancel"] = doc.UndoCount - undo
 
+    # --- "Use the best plan so far" during the search: that plan, finished, is chopped
+    panel = open_panel(ball)
+    for box in panel.size:
+        box.setValue(100.0)
+    panel.accept()
+    res["hurry_visible_during_search"] = wait_for(
+        lambda: panel.progress is not None, 120) and panel.hurry.isVisible()
+    panel.hurry.click()
+    res["hurry_status"] = panel.status.text()
+    wait_for(lambda: panel.chop is not None or panel.error is not None, 600)
+    res["hurry_error"] = str(panel.error) if panel.error is not None else None
+    if panel.chop is not None:
+        res["hurry_stopped"] = panel.chop.SearchStopped
+        res["hurry_fit"] = [p.FitsPrinter for p in document.pieces_of(panel.chop)]
+        res["hurry_visible_after"] = panel.hurry.isVisible()
+        panel.accept()                          # OK keeps it
+    else:
+        panel.reject()
+
     # --- the document API from FreeCAD's own Python: ChopJob(obj).run() finishes
     started = time.perf_counter()
     job = document.ChopJob(bar, document.default_settings(
@@ -319,8 +338,17 @@ def gui(tmp_path_factory):
         "CHOPPER_BRACKET": str(BRACKET), "CHOPPER_BRACKET_PRINTER": json.dumps(BRACKET_PRINTER)})
     assert result["boxes"] == [], result["boxes"]
     result["stage_lines"] = [line for line in log.splitlines()   # the Report view's lines
-                             if "Chopper:" in line and "cutting" in line]
+                             if "Chopper:" in line and re.search(r"search|cutting", line)]
     return result
+
+
+def test_use_the_best_plan_so_far_chops_it_finished(gui):
+    assert gui["hurry_visible_during_search"] is True
+    assert "Finishing the best plan so far" in gui["hurry_status"]
+    assert gui["hurry_error"] is None
+    assert gui["hurry_stopped"] == "asked"                  # the worker was told, and said so
+    assert len(gui["hurry_fit"]) > 1 and all(gui["hurry_fit"])
+    assert gui["hurry_visible_after"] is False
 
 
 def test_search_runs_in_a_worker_process_of_freecads_python(gui):
@@ -378,8 +406,9 @@ def test_chop_is_recorded_and_rerun_restores_every_setting(gui):
     # search.
     assert gui["console_chop_lines"] >= 1 and gui["console_has_import"] is True
     # the stages' times in the Report view, the search apart from the cutting
-    stages = gui["stage_lines"][0]
-    assert re.search(r"search [0-9.]+ s, connectors [0-9.]+ s, cutting [0-9.]+ s", stages)
+    stages = "\n".join(gui["stage_lines"])
+    assert re.search(r"Chopper: search [0-9.]+ s; objective", stages), stages
+    assert re.search(r"connectors [0-9.]+ s, cutting [0-9.]+ s", stages), stages
     assert gui["after_undo"] == ["Bar"]
     assert gui["replayed_plan"] == gui["plan"]
     assert gui["replayed_pieces"] == gui["pieces"]

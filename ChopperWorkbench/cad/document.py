@@ -471,6 +471,7 @@ class ChopJob:
                 "split it (Part > Compound > Explode compound, or Meshes > Split by components) "
                 "and select one")
         self.plan = self.layout = None
+        self.hurried = False         # hurry(): the search finishes its best tree now
         self.seconds = 0.0
         self.stages = {}             # seconds of each stage: search, connectors, cutting
 
@@ -487,13 +488,16 @@ class ChopJob:
         self.layout = connector_layout(mesh, self.plan, self.settings.printer, self.joints,
                                        info["deflection_mm"])
         self.seconds = time.perf_counter() - started
-        self.stages = {"search": searched_at - started, "connectors": self.seconds
-                       - (searched_at - started)}
+        if plan is None:        # given a plan, this run did not search
+            self.stages["search"] = searched_at - started
+        self.stages["connectors"] = self.seconds - (searched_at - started)
 
     def search(self, progress=None, should_stop=None):
         """Only the search: returns the plan (``run(plan=...)`` then places the connectors)."""
+        started = time.perf_counter()
         mesh, searched, _ = self._search_input()
         self.plan = self._search(mesh, searched, progress, should_stop)
+        self.stages["search"] = time.perf_counter() - started
         return self.plan
 
     def _search_input(self):
@@ -508,12 +512,18 @@ class ChopJob:
             raise Cancelled("search cancelled")
         try:
             plan = search_process.search(mesh, searched, progress, should_stop,
-                                         started=lambda worker: setattr(self, "worker", worker))
+                                         started=lambda worker: setattr(self, "worker", worker),
+                                         should_hurry=lambda: self.hurried)
         finally:
             self.worker = None
         if should_stop and should_stop():
             raise Cancelled("search cancelled")
         return plan
+
+    def hurry(self):
+        """Have the search finish its best tree now, one cut at a time (from any thread): the
+        chop then goes on as usual with that plan."""
+        self.hurried = True
 
     def stop(self):
         """End the search's worker process now, if one runs (from any thread); ``run`` then
@@ -543,11 +553,10 @@ class ChopJob:
                 doc.removeObject(repaired.Name)
             raise
         self.stages["cutting"] = time.perf_counter() - started
-        stopped = {"time limit": " (time limit reached)", "asked": " (cut short)"}.get(
-            self.plan.stopped, "")
         App.Console.PrintMessage(
             f"Chopper: {len(self.plan.leaves)} pieces, {len(self.layout.connectors)} connectors; "
-            + ", ".join(f"{stage} {seconds:.1f} s" + (stopped if stage == "search" else "")
+            + ", ".join(f"{stage} {seconds:.1f} s" + (search_note(self.plan)
+                                                       if stage == "search" else "")
                         for stage, seconds in self.stages.items()) + "\n")
         for component, reason in self.layout.missing():
             App.Console.PrintWarning(f"Chopper: cut {component.cut + 1}: a section of "
@@ -557,6 +566,13 @@ class ChopJob:
                 if obj is not None:
                     obj.ViewObject.Visibility = False
         return chop
+
+
+def search_note(plan):
+    """How the search ended, for a stage line: "" when it ran its course."""
+    return {"time limit": " (time limit reached: its best plan then finished one cut at a "
+                          "time)", "asked": " (stopped early: its best plan then finished one "
+                                            "cut at a time)"}.get(plan.stopped, "")
 
 
 def chop_selected(doc, source_obj, settings=None, progress=None, should_stop=None, joints=None):

@@ -24,6 +24,7 @@ import time
 import traceback
 
 INPUT, PROGRESS, RESULT, ERRORS = "input.pickle", "progress.jsonl", "plan.json", "stderr.txt"
+HURRY = "hurry"     # made by Worker.hurry: the worker's search finishes its best tree now
 POLL_S = 0.05
 _FOUND = {}          # sys.prefix -> (interpreter or None, why not)
 
@@ -144,6 +145,10 @@ class Worker:
     def finished(self):
         return self.process.poll() is not None
 
+    def hurry(self):
+        """Ask the search to finish its best tree now (core.search.search's should_hurry)."""
+        open(os.path.join(self.folder, HURRY), "w").close()
+
     def result(self):
         """The Plan, or the worker's error raised here (SearchError keeps its message)."""
         from ..core.plan import Plan
@@ -182,23 +187,24 @@ class Worker:
         shutil.rmtree(self.folder, ignore_errors=True)
 
 
-def search(mesh, settings, progress=None, should_stop=None, started=None):
-    """core.search.search(mesh, settings, progress, should_stop), run where the search can use
-    every core: in this process outside FreeCAD; inside it, in a worker process (``started``
-    is then called with the Worker), or, without a Python interpreter to run one, in this
-    process and on one core, saying why on FreeCAD's console."""
+def search(mesh, settings, progress=None, should_stop=None, started=None, should_hurry=None):
+    """core.search.search(mesh, settings, progress, should_stop, should_hurry), run where the
+    search can use every core: in this process outside FreeCAD; inside it, in a worker process
+    (``started`` is then called with the Worker), or, without a Python interpreter to run one,
+    in this process and on one core, saying why on FreeCAD's console."""
     from ..core.search import search as search_here
     if plain_python():
-        return search_here(mesh, settings, progress, should_stop)
+        return search_here(mesh, settings, progress, should_stop, should_hurry)
     python, why = interpreter()
     if python is None:
         _say(f"Chopper: the search runs on one core ({why}); install FreeCAD's Python, "
              f"python{sys.version_info[0]}.{sys.version_info[1]}, for all cores")
-        return search_here(mesh, settings, progress, should_stop)
-    return run_worker(mesh, settings, python, progress, should_stop, started)
+        return search_here(mesh, settings, progress, should_stop, should_hurry)
+    return run_worker(mesh, settings, python, progress, should_stop, started, should_hurry)
 
 
-def run_worker(mesh, settings, python, progress=None, should_stop=None, started=None):
+def run_worker(mesh, settings, python, progress=None, should_stop=None, started=None,
+               should_hurry=None):
     """The search in a worker process run by ``python``; see ``search``."""
     from ..core.search import Cancelled
     worker = Worker(mesh, settings, python)
@@ -210,6 +216,8 @@ def run_worker(mesh, settings, python, progress=None, should_stop=None, started=
             if should_stop is not None and should_stop():   # also after a stop() elsewhere
                 worker.stop()
                 raise Cancelled("search cancelled")
+            if should_hurry is not None and should_hurry():
+                worker.hurry()
             done = worker.finished()
             for p in worker.progress():
                 if progress is not None:
@@ -253,7 +261,8 @@ def main(folder):
         return os.getppid() != parent if sys.platform != "win32" else False
 
     try:
-        plan = search_here(mesh, given["settings"], progress, orphaned)
+        plan = search_here(mesh, given["settings"], progress, orphaned,
+                           lambda: os.path.exists(os.path.join(folder, HURRY)))
         answer = {"plan": plan.to_dict()}
     except (SearchError, Cancelled, ValueError) as error:
         traceback.print_exc()

@@ -127,11 +127,19 @@ class ChopTaskPanel:
         self.bar = QtGui.QProgressBar()
         self.bar.setFormat(translate("Chopper", "%v of %m parts fit"))
         self.bar.hide()
+        # During the search: take the best tree now, finished one cut at a time
+        self.hurry = QtGui.QPushButton(translate("Chopper", "Use the best plan so far"))
+        self.hurry.setToolTip(translate(
+            "Chopper", "Stop improving: the best tree of the search is finished one cut at a "
+                       "time (every piece fits) and chopped"))
+        self.hurry.clicked.connect(self._hurry)
+        self.hurry.hide()
         for label in (self.status, self.estimate):
             label.setWordWrap(True)
             label.setSizePolicy(QtGui.QSizePolicy.Ignored, QtGui.QSizePolicy.Preferred)
             outer.addWidget(label)
         outer.addWidget(self.bar)
+        outer.addWidget(self.hurry)
         self.result = QtGui.QLabel()          # the objective's terms of the chop just made
         self.result.setWordWrap(True)
         self.result.setSizePolicy(QtGui.QSizePolicy.Ignored, QtGui.QSizePolicy.Preferred)
@@ -390,6 +398,8 @@ class ChopTaskPanel:
         self.bar.setRange(0, 1)
         self.bar.setValue(0)
         self.bar.show()
+        self.hurry.setEnabled(True)
+        self.hurry.show()
         self.status.setText(translate("Chopper", "Searching…"))
         self.started = time.perf_counter()
         self.worker.start()
@@ -430,6 +440,14 @@ class ChopTaskPanel:
     def _progress(self, progress):
         self.progress = progress
 
+    def _hurry(self):
+        """"Use the best plan so far": the search finishes its best tree now."""
+        if self.running:
+            self.job.hurry()
+            self.hurry.setEnabled(False)
+            self.status.setText(translate("Chopper", "Finishing the best plan so far, one cut "
+                                                     "at a time…"))
+
     def _poll(self):
         """GUI thread: show the worker's progress and the best tree's cuts; build the result
         when it is done."""
@@ -448,6 +466,7 @@ class ChopTaskPanel:
             return
         self.timer.stop()
         self.bar.hide()
+        self.hurry.hide()
         if self.cancel.is_set():
             self._remove_preview()
             self.status.setText(translate("Chopper", "Cancelled: nothing was changed."))
@@ -497,8 +516,9 @@ class ChopTaskPanel:
         self.undo_mark = self.doc.UndoCount
         seconds = self.job_seconds()
         FreeCAD.Console.PrintMessage(
-            "Chopper: search {0:.1f} s; objective {1}\n".format(
-                seconds, _terms(self.job.plan.objective)))
+            "Chopper: search {0:.1f} s{1}; objective {2}\n".format(
+                self.job.stages["search"], document.search_note(self.job.plan),
+                _terms(self.job.plan.objective)))
         self.status.setText(translate(
             "Chopper", "Chopped into {0} pieces with {1} connectors in {2}. OK keeps them, "
                        "Cancel removes them.")
