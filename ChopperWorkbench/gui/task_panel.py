@@ -456,9 +456,9 @@ class ChopTaskPanel:
             self._shown = p
             best = min(p.beam)
             self.status.setText(translate(
-                "Chopper", "Step {0}: the best tree has {1} parts, {2} of them fit; {3} cuts "
-                           "evaluated, {4:.0f} s")
-                .format(p.step, best[1], best[2], p.candidates, p.elapsed_s))
+                "Chopper", "Step {0}: the best plan so far has {1} parts, {2} of them fit "
+                           "(objective {3:.3f}, lower is better); {4} cuts evaluated, {5:.0f} s")
+                .format(p.step, best[1], best[2], best[0], p.candidates, p.elapsed_s))
             self.bar.setRange(0, best[1])
             self.bar.setValue(best[2])
             self._show_preview(p.cuts)
