@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import coil, flat_sheet
-from ChopperWorkbench.core import crossings, meshcut
+from ChopperWorkbench.core import crossings, meshcut, surface
 from ChopperWorkbench.core.joints import Prism
 from ChopperWorkbench.core.plan import Cut, Plan
 
@@ -155,8 +155,8 @@ def test_repair_resolves_a_surface_passing_through_itself():
     rng = np.random.default_rng(7)
     low, high = source.bounds
     points = rng.uniform(low, high, (4000, 3))
-    before = np.array([meshcut._winding_number(p[None], source.triangles)[0] for p in points])
-    after = np.array([meshcut._winding_number(p[None], mesh.triangles)[0] for p in points])
+    before = np.array([surface.winding_number(p[None], source.triangles)[0] for p in points])
+    after = np.array([surface.winding_number(p[None], mesh.triangles)[0] for p in points])
     assert np.abs(after - np.round(after)).max() < 1e-6 and set(np.round(after)) <= {0, 1}
     assert ((before > 0.5) == (after > 0.5)).all()
     assert (before > 1.5).sum() > 20                # some points were in the overlap
@@ -206,8 +206,8 @@ def test_any_coil_passing_through_itself_is_resolved(turns, radius, wire, rise, 
     assert len(crossings.crossing_pairs(mesh.vertices, mesh.faces)) == 0
     assert any("passing through itself" in c for c in changes), changes
     points = np.random.default_rng(1).uniform(*source.bounds, (600, 3))
-    before = np.array([meshcut._winding_number(p[None], source.triangles)[0] for p in points])
-    after = np.array([meshcut._winding_number(p[None], mesh.triangles)[0] for p in points])
+    before = np.array([surface.winding_number(p[None], source.triangles)[0] for p in points])
+    after = np.array([surface.winding_number(p[None], mesh.triangles)[0] for p in points])
     assert ((before > 0.5) == (after > 0.5)).all()
     assert mesh.volume < source.volume
 

@@ -14,7 +14,7 @@ is reported, saying where, never guessed. The crossing points themselves are rou
 
 import numpy as np
 
-from .meshcut import _edge_uses, _winding_number
+from .surface import edge_uses, winding_number
 
 
 def crossing_pairs(vertices, faces):
@@ -302,7 +302,7 @@ def _bounding_patches(points, faces):
     front of it is 0 (nothing of the model there) — one sample per patch, its largest face."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
-    _, counts, row = _edge_uses(faces)
+    _, counts, row = edge_uses(faces)
     if not np.isin(counts, (2, 4)).all():
         raise ValueError("its faces do not meet in pairs once split along the crossing")
     face = np.repeat(np.arange(len(faces)), 3)
@@ -320,7 +320,7 @@ def _bounding_patches(points, faces):
         sample = members[np.argmax(area[members])]
         others = np.delete(t, sample, axis=0)
         # on the face itself: the others' winding number is halfway between its two sides
-        front = _winding_number(t[sample].mean(axis=0)[None], others)[0] - 0.5
+        front = winding_number(t[sample].mean(axis=0)[None], others)[0] - 0.5
         if abs(front - round(front)) > 0.1:
             raise ValueError("its orientation is not consistent there, near "
                              f"{_where(t[sample].mean(axis=0))}")
@@ -335,6 +335,6 @@ def _compact(points, faces):
 
 def _closed(faces):
     """Every edge used by two faces, once in each direction."""
-    _, counts, _ = _edge_uses(faces)
+    _, counts, _ = edge_uses(faces)
     directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
     return bool((counts == 2).all()) and len(np.unique(directed, axis=0)) == len(directed)

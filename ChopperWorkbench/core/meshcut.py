@@ -12,6 +12,8 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 import trimesh
 
+from .surface import edge_uses, winding_number
+
 # A model whose volume is below this fraction of area^1.5 is a sheet, not a solid (a sphere has
 # 0.094, a plate of thickness t and side L about t / (3 L)).
 FLAT_VOLUME = 1e-6
@@ -115,16 +117,6 @@ def _drop_bad_faces(faces, changes):
     return faces[keep]
 
 
-def _edge_uses(faces):
-    """(unique sorted edges (e, 2), faces using each (e,)) and each face edge's row (3F,)."""
-    edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    span = np.int64(edges.max()) + 1
-    # one integer per edge: a 1-D unique is much faster than one over rows
-    key, inverse, counts = np.unique(edges[:, 0] * span + edges[:, 1], return_inverse=True,
-                                     return_counts=True)
-    return np.column_stack([key // span, key % span]), counts, inverse.ravel()
-
-
 def _split_non_manifold(vertices, faces, changes):
     """(vertices, faces) with every edge shared by more than two triangles split, as slicers
     do: round such an edge, the triangles that bound one wedge of material (the one before it
@@ -132,7 +124,7 @@ def _split_non_manifold(vertices, faces, changes):
     copy; a triangle that bounds no wedge (a fin) is left loose, and loose flat sheets are
     removed. Bodies that touched along the edge become separate bodies. Raises ValueError when
     nothing that encloses a volume is left."""
-    unique, counts, row_edge = _edge_uses(faces)
+    unique, counts, row_edge = edge_uses(faces)
     bad = np.flatnonzero(counts > 2)
     if not len(bad):
         return vertices, faces
@@ -289,7 +281,7 @@ def _boundary_loops(faces):
     runs them (so a patch closing the loop must run it backwards). A vertex where several loops
     meet is split between them, each loop simple."""
     directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    _, counts, row = _edge_uses(faces)
+    _, counts, row = edge_uses(faces)
     outgoing = {}
     for u, v in directed[counts[row] == 1].tolist():
         outgoing.setdefault(u, []).append(v)
@@ -424,7 +416,7 @@ def _body_labels(faces):
     """(F,) connected body of each face (through shared edges)."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
-    _, _, row = _edge_uses(faces)
+    _, _, row = edge_uses(faces)
     face = np.repeat(np.arange(len(faces)), 3)
     # faces sharing an edge row are connected: link every face to its edges
     size = len(faces) + row.max() + 1
@@ -451,23 +443,9 @@ def _enclosing(vertices, faces, labels, body, volume):
         box = vertices[np.unique(shell)]
         if (box.min(axis=0) > low).any() or (box.max(axis=0) < high).any():
             continue
-        if (_winding_number(probe, vertices[shell]) > 0.5).all():
+        if (winding_number(probe, vertices[shell]) > 0.5).all():
             return other
     return None
-
-
-def _winding_number(points, triangles):
-    """(n,) generalized winding numbers of ``points`` (n, 3) w.r.t. closed ``triangles``
-    (F, 3, 3): 1 inside an outward surface, 0 outside (van Oosterom & Strackee solid angles)."""
-    result = np.empty(len(points))
-    for i, p in enumerate(points):
-        a, b, c = (triangles[:, k] - p for k in range(3))
-        la, lb, lc = (np.linalg.norm(x, axis=1) for x in (a, b, c))
-        det = np.einsum("ij,ij->i", a, np.cross(b, c))
-        div = (la * lb * lc + np.einsum("ij,ij->i", a, b) * lc
-               + np.einsum("ij,ij->i", b, c) * la + np.einsum("ij,ij->i", c, a) * lb)
-        result[i] = np.arctan2(det, div).sum() / (2 * np.pi)
-    return result
 
 
 def _resolve_crossings(mesh, changes):

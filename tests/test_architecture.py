@@ -1,0 +1,95 @@
+"""The package's import graph, read from the source (every import statement, in functions too):
+the pure core imports nothing of cad, gui or FreeCAD, and has no import cycle."""
+
+import ast
+import os
+
+from conftest import ROOT
+
+PACKAGE = os.path.join(ROOT, "ChopperWorkbench")
+HOSTS = ("FreeCAD", "FreeCADGui", "Part", "Mesh", "MeshPart", "PySide", "PySide2", "PySide6")
+
+
+def _modules():
+    """{dotted name: path} of the package's modules."""
+    found = {}
+    for folder, _, files in os.walk(PACKAGE):
+        for name in files:
+            if name.endswith(".py"):
+                path = os.path.join(folder, name)
+                dotted = os.path.relpath(path, ROOT)[:-3].replace(os.sep, ".")
+                found[dotted[:-len(".__init__")] if dotted.endswith(".__init__") else dotted] = path
+    return found
+
+
+def _imports(name, path, modules):
+    """(names of the package's modules ``name`` imports, top-level names of others)."""
+    package = name if path.endswith("__init__.py") else name.rsplit(".", 1)[0]
+    ours, others = set(), set()
+    for node in ast.walk(ast.parse(open(path, encoding="utf-8").read())):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[:len(package.split(".")) - node.level + 1]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module
+            if target.split(".")[0] != "ChopperWorkbench":
+                others.add(target.split(".")[0])
+            for candidate in [target] + [f"{target}.{a.name}" for a in node.names]:
+                if candidate in modules and candidate != name:
+                    ours.add(candidate)
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name in modules:
+                    ours.add(alias.name)
+                elif alias.name.split(".")[0] != "ChopperWorkbench":
+                    others.add(alias.name.split(".")[0])
+    return ours, others
+
+
+def _cycles(graph):
+    """The strongly connected components of more than one module (Tarjan)."""
+    index, low, stack, on, found = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for v in graph:
+        if v not in index:
+            visit(v)
+    return found
+
+
+def test_the_core_imports_no_host_and_has_no_cycle():
+    modules = _modules()
+    core = {n: p for n, p in modules.items() if n.startswith("ChopperWorkbench.core")}
+    assert len(core) > 15                        # the walk found the package
+    graph = {}
+    for name, path in core.items():
+        ours, others = _imports(name, path, modules)
+        assert not [m for m in ours if not m.startswith("ChopperWorkbench.core")], name
+        assert not set(others) & set(HOSTS), (name, set(others) & set(HOSTS))
+        graph[name] = ours
+    assert _cycles(graph) == []
+
+
+def test_the_cycle_finder_finds_a_cycle():
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
