@@ -40,7 +40,7 @@ def test_search_only_settings_are_read_only_and_recompute_nothing(doc, App):
         *features.Chop.WEIGHTS.values()}
     new_values = {"App::PropertyFloat": 3.5, "App::PropertyInteger": 9,
                   "App::PropertyLength": 7.0, "App::PropertyVector": App.Vector(0, 0, 1),
-                  "App::PropertyLinkSubList": [(chop.Source, ["Face1"])]}
+                  "App::PropertyLinkSubListGlobal": [(chop.Source, ["Face1"])]}
     for kind, name, _, _, _, _ in search_only:
         assert chop.getEditorMode(name) == ["ReadOnly"], name
         assert "Chop panel" in chop.getDocumentationOfProperty(name), name

@@ -113,8 +113,9 @@ try:
     combo = [d for d in mw.findChildren(QtGui.QDockWidget) if d.objectName() == "Combo View"]
     res["combo_width"] = combo[0].width() if combo else None
     res["form_min_width"] = panel.form.minimumSizeHint().width()
-    cancel = [b.button(QtGui.QDialogButtonBox.Cancel) for b in mw.findChildren(QtGui.QDialogButtonBox)
-              if b.isVisible() and b.button(QtGui.QDialogButtonBox.Cancel) is not None]
+    # by role: FreeCAD 1.1 adds the task dialog's buttons as its own, not as standard buttons
+    cancel = [button for b in mw.findChildren(QtGui.QDialogButtonBox) if b.isVisible()
+              for button in b.buttons() if b.buttonRole(button) == QtGui.QDialogButtonBox.RejectRole]
     res["cancel_visible"] = [(b.visibleRegion().boundingRect().width(), b.width()) for b in cancel]
     status_top = panel.status.mapTo(panel.form, QtCore.QPoint(0, 0)).y()
     res["status_in_view"] = status_top < 10 and panel.status.isVisible()
@@ -165,7 +166,9 @@ try:
     res["fields_enabled_while_searching"] = panel.fields.isEnabled()
     res["chop_done"] = wait_done(panel, 240)
     res["chop_status"] = panel.status.text() if task_panel.ACTIVE else "closed"
-    res["chop_result"] = panel.result.text() if panel.result.isVisible() else None
+    # shown by the panel (isHidden: its own flag; whether FreeCAD 1.1's combo view shows its
+    # Tasks tab just then is FreeCAD's)
+    res["chop_result"] = panel.result.text() if not panel.result.isHidden() else None
     chop = panel.chop
     res["undo_after_chop"] = list(doc.UndoNames)[:1]
     res["kept_by_ok"] = panel.accept() is True and not task_panel.ACTIVE

@@ -197,9 +197,12 @@ def _write_problem(error, folder, destination, guess=True):
     named = getattr(error, "filename", None)
     if isinstance(named, (str, bytes)) and named and not os.path.abspath(os.fsdecode(named)).startswith(folder):
         destination = os.fsdecode(named)      # the disk that filled up is another one
+    # a FreeCAD or OCC writer names its file (FreeCAD 1.1's STEP writer only says "Cannot open
+    # file:"); anything else is no failure to write there
+    unnamed = str(error).strip().startswith("Cannot open file")
     if code not in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG) and not (
-            guess and (isinstance(error, IncompleteFile) or folder in str(error))):
-        return None     # not a failure to write there (a FreeCAD or OCC writer names its file)
+            guess and (isinstance(error, IncompleteFile) or folder in str(error) or unnamed)):
+        return None
     try:
         free = shutil.disk_usage(folder).free
     except OSError:

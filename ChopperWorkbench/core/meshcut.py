@@ -707,5 +707,9 @@ def read_3mf(path):
 
 
 def write_stl(path, mesh):
-    """Write one mesh as binary STL (trimesh's exporter)."""
-    mesh.export(path, file_type="stl")
+    """Write one mesh as binary STL (trimesh's exporter). The file is ours to close: trimesh,
+    given a path, leaves it open when the write fails (a full disk), and Python 3.14 then
+    reports the failed flush at garbage collection, after the error line."""
+    from trimesh.exchange.stl import export_stl
+    with open(path, "wb") as f:
+        f.write(export_stl(mesh))
