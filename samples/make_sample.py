@@ -35,7 +35,8 @@ if __name__ == "__main__":
     solid = shelf_bracket()
     assert solid.isValid() and len(solid.Solids) == 1, "the sample must be one valid solid"
     path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "shelf_bracket.step")
-    solid.exportStep(path)
+    from ChopperWorkbench.cad.export import write_step
+    write_step(solid, "shelf_bracket", path)      # its product named, as FreeCAD then labels it
     box = solid.BoundBox
     print(f"{path}: {box.XLength:.0f} x {box.YLength:.0f} x {box.ZLength:.0f} mm, "
           f"{len(solid.Faces)} faces, {solid.Volume:.0f} mm³")

@@ -378,7 +378,7 @@ def _write_mesh(piece, paths, matrix):
     if "3mf" in paths:
         meshcut.write_3mf(paths["3mf"], {piece.Label: mesh})
     if "step" in paths:
-        _write_step(shapes.solid_from_mesh(mesh), piece.Label, paths["step"])
+        write_step(shapes.solid_from_mesh(mesh), piece.Label, paths["step"])
 
 
 def _write_solid(piece, paths, matrix):
@@ -390,7 +390,7 @@ def _write_solid(piece, paths, matrix):
         if matrix is None and piece.Placement.isIdentity():
             Import.export([piece], paths["step"])   # keeps the piece's name and colour
         else:
-            _write_step(shape, piece.Label, paths["step"])
+            write_step(shape, piece.Label, paths["step"])
     if "stl" in paths or "3mf" in paths:
         mesh = shapes.fine_mesh(piece.Shape)        # (the plates' mesh of it too)
         if matrix is not None:   # a chord inside a curved face: the mesh's own box goes to 0
@@ -405,7 +405,7 @@ def _write_solid(piece, paths, matrix):
             meshcut.write_3mf(paths["3mf"], {piece.Label: meshes.to_trimesh(mesh)})
 
 
-def _write_step(shape, label, path):
+def write_step(shape, label, path):
     """A STEP file of ``shape`` whose product is named ``label`` (Shape.exportStep names it
     "Open CASCADE STEP translator 7.6 1"): Import.export of a feature in a hidden scratch
     document. The shape goes in inside a compound, so that its placement is in the B-rep:
