@@ -113,6 +113,12 @@ try:
     combo = [d for d in mw.findChildren(QtGui.QDockWidget) if d.objectName() == "Combo View"]
     res["combo_width"] = combo[0].width() if combo else None
     res["form_min_width"] = panel.form.minimumSizeHint().width()
+    # every field whole within the panel's width, and no scroll area inside FreeCAD's own
+    res["fields_clipped"] = [
+        type(w).__name__ for kind in (QtGui.QComboBox, QtGui.QAbstractSpinBox)
+        for w in panel.form.findChildren(kind)
+        if w.mapTo(panel.form, QtCore.QPoint(w.width(), 0)).x() > panel.form.width()]
+    res["own_scroll_areas"] = len(panel.form.findChildren(QtGui.QScrollArea))
     # by role: FreeCAD 1.1 adds the task dialog's buttons as its own, not as standard buttons
     cancel = [button for b in mw.findChildren(QtGui.QDialogButtonBox) if b.isVisible()
               for button in b.buttons() if b.buttonRole(button) == QtGui.QDialogButtonBox.RejectRole]
@@ -387,6 +393,7 @@ def test_panel_fits_the_combo_view_with_status_on_top(gui):
         assert shown == width, "the Cancel button is cut off: %d of %d px shown" % (shown, width)
     assert gui["combo_width"] is None or gui["form_min_width"] <= gui["combo_width"]
     assert gui["status_in_view"] is True
+    assert gui["fields_clipped"] == [] and gui["own_scroll_areas"] == 0
 
 
 def test_chop_is_recorded_and_rerun_restores_every_setting(gui):

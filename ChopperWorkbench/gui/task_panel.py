@@ -28,6 +28,7 @@ TYPES = [("auto", "Pegs, keys on thin walls"), ("pentagon", "Pentagonal peg and 
          ("key", "Key and groove (thin walls)"), ("dowel", "Dowel pin and holes"),
          ("none", "None (glue)")]
 POLL_MS = 100
+COMBO_CHARACTERS = 12   # a choice box is as wide as this many characters, at least
 ACTIVE = []     # the panel on screen, for scripts and tests: ACTIVE[0]
 # A printer on which the model needs more pieces than this by its volume alone is refused: the
 # wrong units or a typo (a search that long would run for hours).
@@ -118,7 +119,7 @@ class ChopTaskPanel:
         form.setWindowTitle(translate("Chopper", "Chop"))
         outer = QtGui.QVBoxLayout(form)
         outer.setContentsMargins(0, 0, 0, 0)
-        # What the panel says comes first, where it stays in view; the fields scroll below.
+        # What the panel says comes first, at the top of the task view.
         self.status = QtGui.QLabel(translate("Chopper", "Chop '{0}': press OK to search.")
                                    .format(self.source.Label))
         self.estimate = QtGui.QLabel()
@@ -151,15 +152,13 @@ class ChopTaskPanel:
             last.setWordWrap(True)
             last.setSizePolicy(QtGui.QSizePolicy.Ignored, QtGui.QSizePolicy.Preferred)
             outer.addWidget(last)
+        # The fields below, at their full height: FreeCAD's task view scrolls the panel as a
+        # whole (a scroll area of our own inside it kept to ~400 px, and clipped the fields
+        # on the right where its scroll bar took their room)
         self.fields = QtGui.QWidget()
         layout = QtGui.QVBoxLayout(self.fields)
         layout.setContentsMargins(0, 0, 0, 0)
-        scroll = QtGui.QScrollArea()
-        scroll.setWidgetResizable(True)
-        scroll.setFrameShape(QtGui.QFrame.NoFrame)
-        scroll.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
-        scroll.setWidget(self.fields)
-        outer.addWidget(scroll, 1)
+        outer.addWidget(self.fields, 1)
 
         printer, grid = _group(translate("Chopper", "Printer"), layout)
         self.preset = QtGui.QComboBox()
@@ -275,6 +274,11 @@ class ChopTaskPanel:
         self.labels.setChecked(bool(defaults["labels"]))
         grid.addRow(self.labels)
         layout.addStretch(1)
+        for combo in form.findChildren(QtGui.QComboBox):
+            # a long entry ("Bambu Lab A1 mini (180 x 180 x 180 mm)") must not widen the panel
+            # past FreeCAD's combo view: the box shows what fits, its list shows it all
+            combo.setSizeAdjustPolicy(QtGui.QComboBox.AdjustToMinimumContentsLengthWithIcon)
+            combo.setMinimumContentsLength(COMBO_CHARACTERS)
         self.built = True
         return form
 
