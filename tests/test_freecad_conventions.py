@@ -378,7 +378,7 @@ finally:
 @pytest.fixture(scope="module")
 def gui(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("gui_conventions")
-    result, output = run_gui_script(GUI_SCRIPT, tmp, 240,
+    result, output = run_gui_script(GUI_SCRIPT, tmp, 600,
                                     {"CHOPPER_TESTS_DIR": os.path.join(ROOT, "tests")})
     log = tmp / freecad_gui.LOG_NAME
     return result, (log.read_text(errors="replace") if log.exists() else "") + output

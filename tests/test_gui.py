@@ -28,7 +28,7 @@ from conftest import dependency_site_packages
 from tools import freecad_gui
 
 REPO = Path(__file__).resolve().parents[1]
-TIMEOUT_S = 180
+TIMEOUT_S = 600    # a bound, not a target: CI runs three lanes on two cores
 WARNING = "Chopper: missing Python packages"
 
 # Runs inside FreeCAD. Paths come in through the environment.

@@ -19,7 +19,7 @@ import pytest
 from conftest import run_gui_script
 
 REPO = Path(__file__).resolve().parents[1]
-TIMEOUT_S = 600
+TIMEOUT_S = 1200   # the whole GUI script: CI runs three lanes on two cores
 BRACKET = REPO / "samples" / "shelf_bracket.step"
 BRACKET_PRINTER = (200.0, 200.0, 200.0)
 
@@ -263,10 +263,17 @@ try:
     res["objects_before_cancel"] = objects
     res["undo_after_cancel"] = doc.UndoCount - undo
 
-    # --- "Use the best plan so far" during the search: that plan, finished, is chopped
-    panel = open_panel(ball)
+    # --- "Use the best plan so far" during the search: that plan, finished, is chopped. A rod
+    # 1000 mm long on a 100 mm printer: ten beam steps, each quick, so the search is still on
+    # when the button is pressed after the first
+    rod = doc.addObject("Part::Box", "Rod")
+    rod.Length, rod.Width, rod.Height = 1000, 20, 20
+    doc.recompute()
+    panel = open_panel(rod)
+    res["hurry_source"] = panel.source.Name
     for box in panel.size:
         box.setValue(100.0)
+    panel.labels.setChecked(False)
     panel.accept()
     res["hurry_visible_during_search"] = wait_for(
         lambda: panel.progress is not None, 120) and panel.hurry.isVisible()
@@ -356,7 +363,8 @@ def test_use_the_best_plan_so_far_chops_it_finished(gui):
     assert "Finishing the best plan so far" in gui["hurry_status"]
     assert gui["hurry_error"] is None
     assert gui["hurry_stopped"] == "asked"                  # the worker was told, and said so
-    assert len(gui["hurry_fit"]) > 1 and all(gui["hurry_fit"])
+    assert gui["hurry_source"] == "Rod"
+    assert len(gui["hurry_fit"]) >= 10 and all(gui["hurry_fit"])     # 1000 mm in 100 mm pieces
     assert gui["hurry_visible_after"] is False
 
 

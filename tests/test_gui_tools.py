@@ -16,7 +16,7 @@ import pytest
 from conftest import run_gui_script
 
 REPO = Path(__file__).resolve().parents[1]
-TIMEOUT_S = 240
+TIMEOUT_S = 600    # a bound, not a target: CI runs three lanes on two cores
 DIAGONAL = math.sqrt(450 ** 2 + 100 ** 2 + 60 ** 2)
 
 # Runs inside FreeCAD. Paths come in through the environment.
