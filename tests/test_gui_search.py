@@ -350,10 +350,13 @@ finally:
 @pytest.fixture(scope="module")
 def gui(tmp_path_factory):
     """One FreeCAD GUI run of GUI_SCRIPT: its result dict."""
-    result, log = run_gui_script(GUI_SCRIPT, tmp_path_factory.mktemp("gui_search"), TIMEOUT_S, {
+    work = tmp_path_factory.mktemp("gui_search")
+    result, _ = run_gui_script(GUI_SCRIPT, work, TIMEOUT_S, {
         "CHOPPER_BRACKET": str(BRACKET), "CHOPPER_BRACKET_PRINTER": json.dumps(BRACKET_PRINTER)})
     assert result["boxes"] == [], result["boxes"]
-    result["stage_lines"] = [line for line in log.splitlines()   # the Report view's lines
+    # the Report view's lines, from FreeCAD's log file (1.1 does not echo them on stdout)
+    log = (work / "freecad.log").read_text(errors="replace")
+    result["stage_lines"] = [line for line in log.splitlines()
                              if "Chopper:" in line and re.search(r"search|cutting", line)]
     return result
 

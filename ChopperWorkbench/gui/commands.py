@@ -169,6 +169,8 @@ def open_task_panel(source, previous=None):
     from .task_panel import ChopTaskPanel
     panel = ChopTaskPanel(source, previous)
     FreeCADGui.Control.showDialog(panel)
+    # in view at once: FreeCAD 1.1 raises its Tasks view only later, if at all
+    FreeCADGui.Control.showTaskView()
     return panel
 
 
