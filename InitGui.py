@@ -34,15 +34,16 @@ class ChopperWorkbench(FreeCADGui.Workbench):
         import FreeCAD
 
         from ChopperWorkbench.gui import commands  # registers the commands
+        from ChopperWorkbench.gui import install
 
         QT_TRANSLATE_NOOP = FreeCAD.Qt.QT_TRANSLATE_NOOP  # the name lupdate looks for
         self.appendToolbar(QT_TRANSLATE_NOOP("Workbench", "Chopper"), commands.COMMANDS)
         self.appendMenu(QT_TRANSLATE_NOOP("Workbench", "&Chopper"), commands.COMMANDS)
         # The workbench must load even without its Python dependencies: say
         # once, in the Report view, what is missing and how to install it.
-        missing = commands.missing_python_packages()
+        missing = install.missing_python_packages()
         if missing:
-            FreeCAD.Console.PrintWarning(commands.missing_message(missing) + "\n")
+            FreeCAD.Console.PrintWarning(install.missing_message(missing) + "\n")
 
     def GetClassName(self):
         return "Gui::PythonWorkbench"

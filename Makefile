@@ -16,11 +16,11 @@ setup: system $(STAMP)
 system:
 	@if ! command -v freecadcmd >/dev/null || ! command -v xvfb-run >/dev/null \
 	    || ! [ -f /usr/share/fonts/truetype/dejavu/DejaVuSans-Bold.ttf ] \
-	    || ! $(SYSTEM_PYTHON) -c 'import venv, ensurepip' 2>/dev/null; then \
-	  echo "Installing FreeCAD, Xvfb, the labels' font and python3-venv from apt"; \
+	    || ! $(SYSTEM_PYTHON) -c 'import venv, ensurepip, pip' 2>/dev/null; then \
+	  echo "Installing FreeCAD, Xvfb, the labels' font, python3-venv and pip from apt"; \
 	  $(SUDO) apt-get update -qq && \
-	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq freecad-python3 xvfb xauth fonts-dejavu-core python3-venv \
-	  || DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq freecad xvfb xauth fonts-dejavu-core python3-venv; \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq freecad-python3 xvfb xauth fonts-dejavu-core python3-venv python3-pip \
+	  || DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq freecad xvfb xauth fonts-dejavu-core python3-venv python3-pip; \
 	fi
 	@if ! command -v openscad >/dev/null; then \
 	  echo "Installing OpenSCAD from apt"; \

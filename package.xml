@@ -8,6 +8,7 @@
   <license file="LICENSE">LGPL-2.1-or-later</license>
   <url type="repository" branch="main">https://github.com/chopperworkbench/ChopperWorkbench</url>
   <icon>Resources/icons/ChopperWorkbench.svg</icon>
+  <pythonmin>3.8</pythonmin>
 
   <content>
     <workbench>
@@ -23,9 +24,9 @@
   <depend type="internal">Mesh</depend>
   <depend type="internal">MeshPart</depend>
   <!-- The same list as pyproject.toml's dependencies, in its order (tests/test_dependencies.py
-       compares them; optional = a requirement with an environment marker there). The 0.20
-       Addon Manager ignores these (and pip-installs only allow-listed names), so the
-       workbench itself reports what is missing at start-up. -->
+       compares them; optional = a requirement with an environment marker there). The Addon
+       Manager pip-installs only allow-listed names (not manifold3d or rtree), so the
+       workbench itself says what is missing and Chop offers to install it (gui/install.py). -->
   <depend type="python">numpy</depend>
   <depend type="python">scipy</depend>
   <depend type="python">trimesh</depend>

@@ -15,11 +15,12 @@ PYPROJECT = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file_
 
 
 class Requirement:
-    def __init__(self, line):
+    def __init__(self, line, why=""):
         spec, _, marker = line.partition(";")
         self.name = re.match(r"[A-Za-z0-9._-]+", spec.strip()).group(0)
         self.marker = marker.strip()
         self.optional = bool(self.marker)
+        self.why = why              # its comment in pyproject.toml: what it is for
 
     @property
     def module(self):
@@ -44,8 +45,8 @@ def requirements(path=PYPROJECT):
     block = re.search(r"^dependencies\s*=\s*\[(.*?)^\]", text, re.S | re.M)
     if not block:
         raise ValueError(f"no dependencies list in {path}")
-    lines = re.findall(r"^\s*\"([^\"]+)\"", block.group(1), re.M)
-    return [Requirement(line) for line in lines]
+    lines = re.findall(r"^\s*\"([^\"]+)\",?[ \t]*(?:#[ \t]*(.*))?$", block.group(1), re.M)
+    return [Requirement(line, why.strip()) for line, why in lines]
 
 
 # Resolved against the running Python's own numpy and scipy: `pip install --target` alone
@@ -70,7 +71,7 @@ def install(target, names, python=sys.executable):
             pins.append(f"{name}=={metadata.version(name)}")
         except metadata.PackageNotFoundError:
             pass                                    # resolved and installed like the others
-    pip = [python, "-m", "pip", "install", "--disable-pip-version-check"]
+    pip = [python, "-m", "pip", "install", "--disable-pip-version-check", "--progress-bar", "off"]
     with tempfile.TemporaryDirectory() as scratch:
         report = os.path.join(scratch, "report.json")
         run = subprocess.run(pip + ["--dry-run", "--quiet", "--report", report, *pins, *names],

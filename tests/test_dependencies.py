@@ -2,6 +2,7 @@
 GUI's missing-package check follow."""
 
 import os
+import re
 import xml.etree.ElementTree as ET
 
 from conftest import ROOT
@@ -16,6 +17,16 @@ def test_package_xml_names_the_dependencies_of_pyproject():
     declared = [(r.name, r.optional) for r in requirements()]
     assert listed == declared
     assert ("edt", False) in declared and ("embreex", True) in declared
+    # the Python FreeCAD must have: pyproject's requires-python
+    with open(os.path.join(ROOT, "pyproject.toml"), encoding="utf-8") as f:
+        requires = re.search(r'^requires-python\s*=\s*">=([0-9.]+)"', f.read(), re.M).group(1)
+    assert root.find("p:pythonmin", ns).text.strip() == requires
+
+
+def test_every_requirement_says_what_it_is_for():
+    # the install dialog shows each one's comment in pyproject.toml
+    for requirement in requirements():
+        assert len(requirement.why) > 10, requirement
 
 
 def test_every_required_package_imports_by_its_module_name():

@@ -88,6 +88,13 @@ def test_assembly_pose_step_is_the_piece_and_defaults_are_unchanged(doc, tmp_pat
                      for o, s in exported(chop)]
     with pytest.raises(ValueError):
         export.write_pieces(chop, str(plain), formats=("obj",))
+    # the same size as FreeCAD's own STEP export of the same shape (a labelled piece's text is
+    # most of its size: glyph outlines are B-splines)
+    obj, stem = exported(chop)[0]
+    own = tmp_path / "freecad.step"
+    obj.Shape.exportStep(str(own))
+    ours = (folder / f"{stem}.step").stat().st_size
+    assert abs(ours - own.stat().st_size) < 0.02 * own.stat().st_size + 2000, (ours, own)
 
 
 def test_mesh_pieces_in_print_pose(doc, tmp_path):

@@ -33,7 +33,7 @@ WARNING = "Chopper: missing Python packages"
 
 # Runs inside FreeCAD. Paths come in through the environment.
 GUI_SCRIPT = r'''
-import json, os, sys, traceback
+import json, os, sys, time, traceback
 import FreeCAD as App
 import FreeCADGui as Gui
 from PySide import QtCore, QtGui
@@ -46,6 +46,26 @@ def answer_message_boxes():
     if isinstance(w, QtGui.QMessageBox):
         res["boxes"].append({"title": w.windowTitle(), "text": w.text()})
         w.done(0)
+    elif w is not None and w.objectName() == "ChopperInstallDialog":
+        answer_install_dialog(w)
+
+def answer_install_dialog(w):
+    # the missing packages' dialog: read it, then Install (CHOPPER_GUI_INSTALL) or Close
+    widget = lambda name: w.findChild(QtCore.QObject, name)
+    if "install" not in res:
+        res["install"] = {"title": w.windowTitle(), "intro": widget("intro").text(),
+                          "hint": widget("log").toPlainText(),
+                          "install_enabled": widget("install").isEnabled()}
+        if os.environ.get("CHOPPER_GUI_INSTALL") and widget("install").isEnabled():
+            res["install"]["started"] = time.time()
+            widget("install").click()
+            return
+    if widget("close").isEnabled():    # pip has finished (or was never started)
+        res["install"]["status"] = widget("status").text()
+        res["install"]["log"] = widget("log").toPlainText()[-4000:]
+        res["install"]["restart_offered"] = widget("restart").isVisible()
+        res["install"]["seconds"] = time.time() - res["install"].get("started", time.time())
+        widget("close").click()
 
 timer = QtCore.QTimer()
 timer.timeout.connect(answer_message_boxes)
@@ -58,13 +78,13 @@ try:
     res["workbench_class"] = type(wb).__name__
     res["commands"] = sorted(c for c in Gui.listCommands() if c.startswith("Chopper_"))
 
-    from ChopperWorkbench.gui import commands
-    res["missing"] = commands.missing_python_packages()
-    res["packages_dir"] = commands.user_packages_dir()
+    from ChopperWorkbench.gui import install
+    res["missing"] = install.missing_python_packages()
+    res["packages_dir"] = install.user_packages_dir()
     res["user_data_dir"] = App.getUserAppDataDir()
-    res["hint"] = commands.install_hint(res["missing"])
-    res["hint_python"] = commands._pip_python()
-    res["hint_script"] = os.path.abspath(commands.dependencies.__file__)
+    res["hint"] = install.install_hint(res["missing"])
+    res["hint_python"] = install.pip_python()
+    res["hint_script"] = os.path.abspath(install.dependencies.__file__)
 
     doc = App.newDocument("GuiTest")
     box = doc.addObject("Part::Box", "Box")
@@ -86,16 +106,31 @@ try:
     res["active_with_box"] = Gui.isCommandActive("Chopper_Chop")
     res["objects_before"] = [o.Name for o in doc.Objects]
     Gui.runCommand("Chopper_Chop")
-    if not res["missing"]:
+
+    def wait(panel, seconds=120):
+        end = time.time() + seconds
+        while (panel.running or panel.timer.isActive()) and time.time() < end:
+            QtGui.QApplication.processEvents()
+            time.sleep(0.02)
+
+    if os.environ.get("CHOPPER_GUI_INSTALL"):
+        # after the install dialog: Chop went on to its panel; a small chop with what pip put
+        res["missing_after_install"] = install.missing_python_packages()
         from ChopperWorkbench.gui import task_panel
-        import time
-
-        def wait(panel, seconds=120):
-            end = time.time() + seconds
-            while (panel.running or panel.timer.isActive()) and time.time() < end:
-                QtGui.QApplication.processEvents()
-                time.sleep(0.02)
-
+        res["panel_after_install"] = bool(task_panel.ACTIVE)
+        if task_panel.ACTIVE:
+            panel = task_panel.ACTIVE[0]
+            panel.preset.setCurrentIndex(panel.preset.findText("Custom"))
+            for axis, v in zip(panel.size, (6.0, 12.0, 12.0)):
+                axis.setValue(v)
+            panel.beam.setValue(1)
+            panel.accept()
+            wait(panel)
+            panel.accept()
+            from ChopperWorkbench.cad import document
+            res["pieces_after_install"] = len(document.pieces_of(panel.chop)) if panel.chop else 0
+    elif not res["missing"]:
+        from ChopperWorkbench.gui import task_panel
         task_panel.ACTIVE[0].reject()       # opened on the box: closing it changes nothing
         # Cancel during a search that takes long: a big sphere for a tiny printer.
         ball = doc.addObject("Part::Sphere", "Ball")
@@ -188,6 +223,14 @@ try:
             while doc.UndoCount:
                 doc.undo()
             res["after_all_undone"] = [o.Name for o in doc.Objects]
+            # A new Chop starts from the printer of the last chop kept (a custom one here).
+            Gui.Selection.clearSelection()
+            Gui.Selection.addSelection(box)
+            Gui.runCommand("Chopper_Chop")
+            panel = task_panel.ACTIVE[0]
+            res["next_printer"] = [b.value() for b in panel.size]
+            res["next_preset"] = panel.preset.currentText()
+            panel.reject()
     else:
         res["objects_after"] = [o.Name for o in doc.Objects]
         res["undo"] = list(doc.UndoNames)
@@ -264,11 +307,48 @@ def test_missing_dependencies_are_reported(bare):
     warnings = [line for line in log.splitlines() if WARNING in line]
     assert warnings, log[-3000:]
     assert all(hint in line for line in warnings)
-    # Chop itself explains, in a message box, and changes nothing.
-    assert len(result["boxes"]) == 1
-    assert all(name in result["boxes"][0]["text"] for name in missing)
-    assert hint in result["boxes"][0]["text"]
+    # Chop itself explains, in the install dialog, and changes nothing.
+    assert result["boxes"] == []
+    dialog = result["install"]
+    assert all(name in dialog["intro"] for name in missing)
+    assert result["hint"] in dialog["hint"]
     assert result["objects_after"] == result["objects_before"]
+
+
+def test_the_install_dialog_makes_a_fresh_user_folder_work(tmp_path):
+    """A fresh FreeCAD user folder, FreeCAD's own Python: Chop's dialog installs what is
+    missing with the real pip into AdditionalPythonPackages, and the same Chop goes on to a
+    chop with what was installed, without a restart."""
+    workdir = tmp_path / "fresh"
+    workdir.mkdir()
+    xvfb, freecad = freecad_gui.find_binaries()
+    if not (freecad and xvfb):
+        pytest.skip("needs xvfb-run and the FreeCAD GUI binary")
+    out = workdir / "result.json"
+    try:
+        _, output, elapsed = freecad_gui.run(
+            GUI_SCRIPT, workdir, link_addon=True, timeout=TIMEOUT_S,
+            env={"CHOPPER_GUI_OUT": str(out), "CHOPPER_GUI_PNG": str(workdir / "view.png"),
+                 "CHOPPER_GUI_INSTALL": "1"})
+    except TimeoutError as error:
+        pytest.fail(str(error))
+    result = json.loads(out.read_text())
+    assert result["errors"] == [], result["errors"]
+    if not result["missing"]:
+        pytest.skip("FreeCAD's own Python has every dependency: nothing to install")
+    dialog = result["install"]
+    assert dialog["install_enabled"], "no pip for FreeCAD's Python: " + dialog.get("status", "")
+    print("pip installed %s in %.0f s" % (", ".join(result["missing"]), dialog["seconds"]))
+    assert dialog["status"] == "Installed: Chopper is ready.", dialog["log"]
+    assert not dialog["restart_offered"]
+    installed = Path(result["packages_dir"])
+    names = {p.name.split("-")[0].split(".")[0] for p in installed.iterdir()}
+    assert {"trimesh", "manifold3d", "rtree"} <= names, sorted(names)
+    assert result["missing_after_install"] == []
+    assert result["panel_after_install"] is True
+    assert result["pieces_after_install"] >= 2
+    # what was there before is kept: numpy (and scipy, when FreeCAD's Python has it) not added
+    assert not (installed / "numpy").exists()
 
 
 def test_chop_with_dependencies(bare, tmp_path):
@@ -317,3 +397,4 @@ def test_chop_with_dependencies(bare, tmp_path):
     assert result["reopened_beam"] == 1 and result["reopened_size"] == [6.0, 12.0, 12.0]
     assert result["replaced"] is True and result["chops_after_rerun"] == 1
     assert result["after_all_undone"] == result["objects_before"]
+    assert result["next_printer"] == [6.0, 12.0, 12.0] and result["next_preset"] == "Custom"

@@ -8,6 +8,7 @@ import traceback
 import FreeCAD
 from PySide import QtCore, QtGui
 
+from .qt import run_modal
 from .selection import selected_chop
 
 translate = FreeCAD.Qt.translate
@@ -108,8 +109,8 @@ class ExportDialog(QtGui.QDialog):
 
 def _message(kind, title, text):
     import FreeCADGui
-    QtGui.QMessageBox(kind, title, text, QtGui.QMessageBox.Ok,
-                      FreeCADGui.getMainWindow()).exec_()
+    run_modal(QtGui.QMessageBox(kind, title, text, QtGui.QMessageBox.Ok,
+                                FreeCADGui.getMainWindow()))
 
 
 class ExportCommand:
@@ -135,7 +136,7 @@ class ExportCommand:
         if chop is None:
             return
         dialog = ExportDialog(chop, FreeCADGui.getMainWindow())
-        if dialog.exec_() != QtGui.QDialog.Accepted:
+        if run_modal(dialog) != QtGui.QDialog.Accepted:
             return
         folder, formats, pose, scad, print_ready = dialog.options()
         overwrite = False

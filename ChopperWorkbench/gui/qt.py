@@ -10,3 +10,10 @@ def flags_int(flags):
     e.g. a task panel's ``getStandardButtons`` as an int.
     """
     return int(getattr(flags, "value", flags))
+
+
+def run_modal(dialog):
+    """dialog.exec(): PySide6 names it exec (its exec_ is deprecated), PySide2 exec_ (exec was a
+    keyword in Python 2)."""
+    run = getattr(dialog, "exec", None) or dialog.exec_
+    return run()

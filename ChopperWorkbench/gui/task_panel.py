@@ -328,6 +328,13 @@ class ChopTaskPanel:
     def printer(self):
         return tuple(box.value() for box in self.size)
 
+    def _remember_printer(self):
+        """The printer of a chop kept is the next new chop's: a preset by its name, else the
+        custom size (Edit → Preferences → Chopper shows it)."""
+        index = self.preset.currentIndex()
+        name = self.presets[index][0] if index < len(self.presets) else CUSTOM
+        preferences.set_defaults(printer_name=name, printer=self.printer())
+
     def _printer_problem(self):
         """Why the printer size is refused (one line), or ""."""
         printer = self.printer()
@@ -381,6 +388,7 @@ class ChopTaskPanel:
         """OK: start the search; once the result is in the document (shown in the panel with
         its objective's terms), OK keeps it and closes."""
         if self.chop is not None:
+            self._remember_printer()
             self._close()
             return True
         if self.running:

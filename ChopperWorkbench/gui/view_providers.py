@@ -4,6 +4,9 @@ own colour. Documents store these classes by module path: never rename them."""
 
 import colorsys
 
+from .qt import run_modal
+
+
 # Evenly spread hues, so neighbouring pieces are told apart.
 def piece_colour(index):
     return colorsys.hsv_to_rgb((index * 0.618034) % 1.0, 0.55, 0.95)
@@ -91,7 +94,7 @@ def ask_delete(chop):
     cancel = box.addButton(QtGui.QMessageBox.Cancel)
     box.setDefaultButton(delete)
     box.setEscapeButton(cancel)
-    box.exec_()
+    run_modal(box)
     clicked = box.clickedButton()
     return DELETE if clicked == delete else KEEP if clicked == keep else None
 
