@@ -34,11 +34,10 @@ _REFINE_SAMPLES = 3000
 _REFINE_KEEP = 0.9
 _REFINE_TOLERANCE = 1e-7
 
-# Pairwise old-vs-new distances are computed in chunks of at most this many entries; the
-# objective's kd-tree queries are small (thousands of points), where starting worker threads
-# costs more than it saves.
+# Pairwise old-vs-new distances are computed in chunks of at most this many entries.
 _CHUNK = 2_000_000
-_OBJECTIVE_WORKERS = 1
+# Where padding points sit (mm, about the samples' centre): squared, still a float32.
+_FAR = 1e18
 
 
 @dataclass
@@ -189,80 +188,103 @@ def symmetry_objective(plane, d0, old_points, new_points, new_index, m):
     Candidate j samples P_j = old_points (k, 3) mm, shared by all (k may be 0), together with
     new_points[new_index == j] (new_points (N, 3) mm, new_index (N,) in [0, m)). Its value is
     (1/d0) · RMS over p ∈ P_j of min over q ∈ P_j of |p − reflect(q)|, d0 in mm; a candidate
-    without points scores 0. Measured for m = 100, k = 300, N = 6000 on this busy 2-core machine:
-    21–33 ms wall, 17 ms CPU."""
+    without points scores 0.
+
+    Every term is a dense distance matrix, not a kd-tree: the point sets are small (k is
+    a few hundred, each candidate's new points a few dozen, N a few thousand), where building
+    and querying trees per batch cost ~10x the arithmetic (9 of the bracket's 79 s search)."""
     if plane is None:
         return np.zeros(m)
     old = np.asarray(old_points, float).reshape(-1, 3)
     new = np.asarray(new_points, float).reshape(-1, 3)
     group = np.asarray(new_index, np.int64).reshape(-1)
     counts = np.bincount(group, minlength=m)
-    # Squared distances to the nearest mirrored point of the same candidate: the shared part
-    # (old to old, new to old) through one tree, the per-candidate part by grouping.
-    old_best = np.full(len(old), np.inf)
-    new_best = np.full(len(new), np.inf)
-    if len(old):
-        old_tree = cKDTree(plane.reflect(old))
-        old_best = old_tree.query(old, workers=_OBJECTIVE_WORKERS)[0] ** 2
-        if len(new):
-            new_best = old_tree.query(new, workers=_OBJECTIVE_WORKERS)[0] ** 2
+    order = np.argsort(group, kind="stable")
+    new, group = new[order], group[order]
+    mirrored = plane.reflect(new)
+    # single precision about a common centre: ~1e-7 relative to the model's size, far below
+    # what eq. 9 resolves, and half the memory traffic
+    everything = np.concatenate([old, new])
+    centre = everything.mean(axis=0) if len(everything) else np.zeros(3)
+    old32 = np.asarray(old - centre, np.float32)
+    new32, mirrored32 = (np.asarray(a - centre, np.float32) for a in (new, mirrored))
+
     sums = np.zeros(m)
-    if len(new):
-        new_best = np.minimum(new_best, _within_groups(plane, new, group))
-        sums += np.bincount(group, new_best, minlength=m)
+    new_best = _within_groups(new32, mirrored32, counts)     # (N,) squared
     if len(old):
+        old_best = _squared(old32, np.asarray(plane.reflect(old) - centre, np.float32)).min(1)
+        occupied = np.flatnonzero(counts)
         old_sums = np.full(m, old_best.sum())
         if len(new):
-            occupied = np.flatnonzero(counts)
-            old_sums[occupied] = _old_to_groups(plane, old, new, group, old_best, occupied)
+            from_old, old_sums[occupied] = _old_against_new(old32, mirrored32, counts, occupied,
+                                                            old_best)
+            new_best = np.minimum(new_best, from_old)
         sums += old_sums
+    sums += np.bincount(group, new_best, minlength=m)
     total = len(old) + counts
     values = np.sqrt(sums / np.maximum(total, 1)) / d0
     return np.where(total > 0, values, 0.0)
 
 
-def _within_groups(plane, new, group):
-    """Squared distance (N,) from each new point to the nearest mirrored new point of its own
-    candidate. The candidate index becomes a fourth coordinate spaced further apart than any two
-    points, so one tree keeps every nearest neighbour inside its own candidate; each candidate
-    holds the point itself, so a neighbour always exists there."""
-    mirrored = plane.reflect(new)
-    both = np.concatenate([new, mirrored])
-    spacing = 2.0 * float(np.ptp(both, axis=0).max()) + 1.0
-    lift = (group * spacing)[:, None]
-    tree = cKDTree(np.hstack([mirrored, lift]))
-    distance, _ = tree.query(np.hstack([new, lift]), workers=_OBJECTIVE_WORKERS)
-    return distance ** 2
+def _squared(a, b):
+    """(len(a), len(b)) squared distances between points a (n, 3) and b (k, 3), built axis by
+    axis from differences (no |a|² + |b|² − 2a·b cancellation, and no BLAS call, whose threads
+    stall on a busy machine)."""
+    squared = np.subtract.outer(a[:, 0], b[:, 0])
+    squared *= squared
+    for axis in (1, 2):
+        term = np.subtract.outer(a[:, axis], b[:, axis])
+        term *= term
+        squared += term
+    return squared
 
 
-def _old_to_groups(plane, old, new, group, old_best, occupied):
-    """For each occupied candidate, Σ over old points of the squared distance to the nearest
-    mirrored point among the old points (old_best (k,)) and that candidate's new points.
+def _within_groups(new, mirrored, counts):
+    """Squared distance (N,) from each new point (sorted by candidate, ``counts`` (m,) per
+    candidate) to the nearest mirrored new point of its own candidate: one padded
+    (candidates, most, most) block, the padding far away (its rows are dropped, and every
+    candidate has a real image nearer than any padding)."""
+    if not len(new):
+        return np.zeros(0)
+    occupied = np.flatnonzero(counts)
+    sizes = counts[occupied]
+    most = int(sizes.max())
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    slot = np.arange(len(new)) - np.repeat(starts, sizes)            # place within its group
+    row = np.repeat(np.arange(len(occupied)), sizes)
+    padded = np.full((3, len(occupied), most), _FAR, np.float32)    # axis by axis: contiguous
+    images = np.full((3, len(occupied), most), _FAR, np.float32)
+    padded[:, row, slot], images[:, row, slot] = new.T, mirrored.T
+    squared = np.zeros((len(occupied), most, most), np.float32)
+    for axis in range(3):
+        term = padded[axis, :, :, None] - images[axis, :, None, :]
+        term *= term
+        squared += term
+    return squared.min(axis=2)[row, slot].astype(float)
 
-    |p − Rq| for old p and new q fills a (k, N) matrix; with columns sorted by candidate, a
-    minimum.reduceat per run of columns gives each old point's best within each candidate. The
-    matrix is built coordinate by coordinate from differences (no |a|² + |b|² − 2a·b
-    cancellation, and no BLAS call, whose threads stall on a busy machine) in single precision
-    about a common centre: ~1e-7 relative to the model's size, far below what eq. 9 resolves."""
-    order = np.argsort(group, kind="stable")
-    mirrored = plane.reflect(new[order])
-    starts = np.searchsorted(group[order], occupied)
-    centre = 0.5 * (old.mean(axis=0) + mirrored.mean(axis=0))
-    a = np.ascontiguousarray((old - centre).T, np.float32)          # (3, k)
-    b = np.ascontiguousarray((mirrored - centre).T, np.float32)     # (3, N)
+
+def _old_against_new(old, mirrored, counts, occupied, old_best):
+    """The old points against the candidates' mirrored new points ``mirrored`` (N, 3), sorted
+    by candidate (``counts`` (m,)): returns (squared distance (N,) from each new point to the
+    nearest mirrored old point, and for each occupied candidate Σ over old points of the squared
+    distance to the nearest mirrored point among the old ones (old_best (k,)) and that
+    candidate's new ones).
+
+    |p − Rq| for old p and new q fills a (k, N) matrix, in chunks of rows. Its column minima are
+    the first result, as |q − Rp| = |Rq − p| (R is an isometry); with columns sorted by
+    candidate, a minimum.reduceat per run of columns gives each old point's best within each
+    candidate."""
+    starts = np.concatenate([[0], np.cumsum(counts)])[occupied]
     sums = np.zeros(len(occupied))
-    rows = max(1, _CHUNK // len(new))
+    from_old = np.full(len(mirrored), np.inf, np.float32)
+    rows = max(1, _CHUNK // len(mirrored))
     for first in range(0, len(old), rows):
         chunk = slice(first, first + rows)
-        squared = np.subtract.outer(a[0, chunk], b[0])
-        squared *= squared
-        for axis in (1, 2):
-            term = np.subtract.outer(a[axis, chunk], b[axis])
-            term *= term
-            squared += term
-        best = np.minimum.reduceat(squared, starts, axis=1)       # (rows, occupied)
+        squared = _squared(old[chunk], mirrored)
+        np.minimum(from_old, squared.min(axis=0), out=from_old)
+        best = np.minimum.reduceat(squared, starts, axis=1)          # (rows, occupied)
         sums += np.minimum(best, old_best[chunk, None]).sum(axis=0)
-    return sums
+    return from_old.astype(float), sums
 
 
 def symmetry_of_points(plane, d0, points):
