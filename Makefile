@@ -7,7 +7,7 @@ SYSTEM_PYTHON ?= /usr/bin/python3
 VENV := .venv
 STAMP := $(VENV)/.installed
 
-.PHONY: setup system demo test test-freecad1 test-freecad-1.1 bench bench-connectors bench-limits bench-shells bench-openscad bench-print bench-edits bench-memory corpus fuzz clean
+.PHONY: setup system demo test test-freecad1 test-freecad-1.1 bench bench-connectors bench-limits bench-shells bench-openscad bench-print bench-edits bench-speed bench-memory corpus fuzz clean
 
 setup: system $(STAMP)
 
@@ -84,6 +84,15 @@ bench-openscad: setup
 # corpus's SimpleChair (bench/edits.json; BASELINE=edits.json of an earlier commit: edits.md).
 bench-edits: setup
 	$(VENV)/bin/python bench/edits.py --out bench $(if $(BASELINE),--baseline $(BASELINE))
+
+# A full chop by the command line, stage by stage (bench/speed.md): the sample bracket, SimpleChair
+# and NIST FTC-06; BASELINE=COMMIT also measures a clone of that commit and compares.
+bench-speed: setup
+	@if [ -n "$(BASELINE)" ]; then \
+	  rm -rf /tmp/chopper-speed-baseline && git clone -q . /tmp/chopper-speed-baseline \
+	  && git -C /tmp/chopper-speed-baseline checkout -q $(BASELINE) \
+	  && $(VENV)/bin/python bench/speed.py --out bench --checkout /tmp/chopper-speed-baseline $(SPEED_ARGS); fi
+	$(VENV)/bin/python bench/speed.py --out bench $(if $(BASELINE),--baseline bench/speed-baseline.json) $(SPEED_ARGS)
 
 # Memory and search time of one long session: ten chops of the sample bracket in one process and
 # in the GUI (bench/memory.md; the GUI / command line search ratio).

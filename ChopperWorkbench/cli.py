@@ -120,8 +120,9 @@ def _parser():
                       help="trees kept at each search step; larger is slower and may find "
                       f"better cuts (default {search.beam_width})")
     chop.add_argument("--time-limit", type=float, default=search.time_limit, metavar="S",
-                      help="seconds of beam search; then the best tree so far is finished one "
-                      "cut at a time, so every piece still fits (default: no limit). Ctrl-C "
+                      help="seconds of beam search; then its best tree so far is finished "
+                      "greedily, and the better of it and the quick plan made first is used, "
+                      "so every piece still fits (default: no limit). Ctrl-C "
                       "during the search does the same at once (exit status "
                       f"{EXIT_STOPPED_EARLY}); Ctrl-C twice stops without writing")
     chop.add_argument("--plane-spacing", type=float, default=search.plane_spacing, metavar="MM",
@@ -359,7 +360,7 @@ class _Hurry:
         if self.asked:
             raise KeyboardInterrupt
         self.asked = True
-        print("chopper: Ctrl-C: finishing the best plan so far, one cut at a time (Ctrl-C "
+        print("chopper: Ctrl-C: finishing the best plan so far (Ctrl-C "
               "again to stop and write nothing)", file=sys.stderr, flush=True)
 
 
@@ -369,10 +370,12 @@ def _search_line(seconds, settings, plan):
     limit = ("no time limit" if settings.time_limit is None
              else f"time limit {settings.time_limit:g} s")
     if plan.stopped == TIME_LIMIT:
-        limit += " reached: the best tree then was finished one cut at a time"
+        limit += " reached: the best plan then was kept"
     elif plan.stopped == ASKED:
-        limit += "; stopped by Ctrl-C: the best tree then was finished one cut at a time"
-    return f"search: {seconds:.1f} s ({limit})"
+        limit += "; stopped by Ctrl-C: the best plan then was kept"
+    first = ("" if plan.first_plan_s is None
+             else f"first complete plan after {plan.first_plan_s:.1f} s; ")
+    return f"search: {seconds:.1f} s ({first}{limit})"
 
 
 def _chop_model(App, model, args, settings, joints, folder, say, started, load_s=0.0):
@@ -387,6 +390,10 @@ def _chop_model(App, model, args, settings, joints, folder, say, started, load_s
 
     def progress(p):
         best = min(p.beam)
+        if p.step == 0:
+            say(f"first plan: {best[1]} parts, f={best[0]:.4f}, {p.elapsed_s:.1f} s; the beam "
+                "search looks for a better one")
+            return
         say(f"step {p.step}: {len(p.beam)} trees, best f={best[0]:.4f} "
             f"({best[1]} parts, {best[2]} fit), {p.candidates} cuts evaluated, "
             f"{p.elapsed_s:.1f} s")
@@ -445,7 +452,8 @@ def _chop_model(App, model, args, settings, joints, folder, say, started, load_s
                 "connector": args.connector, "connector_radius_mm": args.connector_radius,
                 "min_connector_radius_mm": joints.min_radius, "weights": settings.weights,
                 "upright": args.upright, "workers": args.workers,
-                "time_limit_s": settings.time_limit, "stopped": plan.stopped or None},
+                "time_limit_s": settings.time_limit, "stopped": plan.stopped or None,
+                "first_plan_s": plan.first_plan_s},
             "freecad": export.freecad_version(), "warnings": model.warnings, **print_ready},
             kind=model.kind, scad=model.scad, poses=poses)
         data["input"].update(scale=model.scale, solid=model.solid, object=model.object)

@@ -145,7 +145,7 @@ def test_search_partitions_a_long_bar_into_fitting_parts():
                   progress=steps.append)
     assert len(plan.leaves) == 3 and len(plan.cuts) == 2
     assert plan.objective["part"] == pytest.approx(1.0)        # Σ Θ = 3 = Θ0
-    assert [s.step for s in steps] == [1, 2]
+    assert [s.step for s in steps] == [0, 1, 2]           # 0: the quick plan
     # re-apply the plan to the mesh: every leaf fits and the volume is conserved
     parts = {0: bar}
     for cut in plan.cuts:
@@ -161,8 +161,8 @@ def test_search_partitions_a_long_bar_into_fitting_parts():
 @pytest.mark.parametrize("limit, hurry, stopped", [(1e-9, None, "time limit"),
                                                     (None, lambda: True, "asked")])
 def test_a_search_cut_short_finishes_its_best_tree_into_a_complete_plan(limit, hurry, stopped):
-    """Past the time limit (or asked to hurry, as by Ctrl-C) before its first step, the beam
-    keeps one tree and finishes it one cut at a time: every part still fits."""
+    """Past the time limit (or asked to hurry, as by Ctrl-C) before its first step, the search
+    keeps the quick plan it made first: every part still fits."""
     bar = closed(trimesh.creation.box((700, 60, 60)))
     widths = []
     plan = search(bar, SearchSettings(printer=(200, 200, 200), beam_width=4, plane_spacing=10,
@@ -184,6 +184,23 @@ def test_a_search_without_a_limit_is_not_cut_short():
                   SearchSettings(printer=(200, 200, 200), beam_width=2, plane_spacing=10,
                                  weights=BASIC))
     assert plan.stopped == ""
+
+
+def test_a_quick_complete_plan_comes_first_and_the_beam_may_only_improve_on_it():
+    """Step 0 reports a complete plan (every part fits) before any beam step; the plan
+    returned scores no worse, and says when the first complete plan was known."""
+    from shapely.geometry import Polygon
+    outline = Polygon([(0, 0), (500, 0), (500, 60), (60, 60), (60, 400), (0, 400)])
+    l_shape = closed(trimesh.creation.extrude_polygon(outline, 60.0))
+    seen = []
+    plan = search(l_shape, SearchSettings(printer=(200, 200, 200), beam_width=2,
+                                          plane_spacing=10, weights=BASIC),
+                  progress=seen.append)
+    assert seen[0].step == 0 and [p.step for p in seen[1:]] == list(range(1, len(seen)))
+    quick_score, parts, fitting = seen[0].beam[0]
+    assert parts == fitting >= 4
+    assert plan.objective["total"] <= quick_score + 1e-12
+    assert 0 < plan.first_plan_s <= seen[0].elapsed_s + 1e-6
 
 
 def test_utilization_prefers_large_parts():

@@ -428,7 +428,8 @@ def test_chop_is_recorded_and_rerun_restores_every_setting(gui):
     assert gui["console_chop_lines"] >= 1 and gui["console_has_import"] is True
     # the stages' times in the Report view, the search apart from the cutting
     stages = "\n".join(gui["stage_lines"])
-    assert re.search(r"Chopper: search [0-9.]+ s; objective", stages), stages
+    assert re.search(r"Chopper: search [0-9.]+ s \(first plan after [0-9.]+ s\); objective",
+                     stages), stages
     assert re.search(r"connectors [0-9.]+ s, cutting [0-9.]+ s", stages), stages
     assert gui["after_undo"] == ["Bar"]
     assert gui["replayed_plan"] == gui["plan"]
@@ -446,7 +447,8 @@ def test_cancel_on_the_result_removes_the_chop(gui):
 def test_preview_during_the_search_and_cancel_within_a_second(gui):
     assert gui["preview_seen"] is True
     assert gui["preview_planes"] >= 1 and gui["preview_in_graph"] is True
-    assert "Step " in gui["status_during_search"]
+    # the quick first plan's line, or a beam step's
+    assert re.match(r"(A first plan: \d+ pieces|Step \d+: )", gui["status_during_search"])
     assert gui["fields_enabled_during_search"] is False
     # the preview is no document object and no undo step
     assert gui["objects_during_search"] == gui["objects_before_cancel"]
@@ -511,6 +513,7 @@ def test_worker_process_finds_the_plan_of_the_search_in_process():
     seen = []
     there = search_process.run_worker(mesh, settings, sys.executable, seen.append)
     assert there.to_dict() == here.to_dict()
-    assert [p.step for p in seen] == [1, 2]
+    assert [p.step for p in seen] == [0, 1, 2]          # 0: the quick plan
+    assert 0 < there.first_plan_s <= seen[0].elapsed_s + 1e-6
     assert len(seen[-1].cuts) == len(here.cuts) == 2
     assert seen[-1].cuts[0][0] == pytest.approx(here.cuts[0].normal)

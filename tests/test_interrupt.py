@@ -25,9 +25,10 @@ def _chop_and_press_ctrl_c(tmp_path, presses, printer="50x50x50"):
         # and, like a foreground job, Ctrl-C not ignored: a test run started in the background
         # (`make test &`, a CI runner) ignores SIGINT, and a child inherits that
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    # wait until the beam search is under way (its first step's line), then press Ctrl-C
-    lines = [process.stdout.readline() for _ in range(2)]
-    assert lines[1].startswith("step 1:"), lines
+    # wait until the beam search is under way (its first step's line, after the quick plan's),
+    # then press Ctrl-C
+    lines = [process.stdout.readline() for _ in range(3)]
+    assert lines[1].startswith("first plan:") and lines[2].startswith("step 1:"), lines
     for _ in range(presses):
         time.sleep(0.5)
         os.killpg(process.pid, signal.SIGINT)   # the terminal sends it to the whole group

@@ -110,11 +110,17 @@ $sudo mkdir -p "$root/src/ChopperWorkbench"
 (cd "$repo" && git ls-files -z --cached --others --exclude-standard \
    | tar --null -T - --ignore-failed-read -cf - 2>/dev/null) | $sudo tar -xf - -C "$root/src/ChopperWorkbench"
 mount_system
-# a root built before a package joined the list gets it now
-if ! in_root dpkg-query -W $packages >/dev/null 2>&1; then
-  echo "$label: installing what the root lacks of: $packages"
+# a root built before a package joined the list gets it now (dpkg-query -W alone also succeeds
+# for a package dpkg knows of but has not installed)
+lacking=""
+for package in $packages; do
+  in_root dpkg-query -W -f='${db:Status-Abbrev}' "$package" 2>/dev/null | grep -q '^ii' \
+    || lacking="$lacking $package"
+done
+if [ -n "$lacking" ]; then
+  echo "$label: installing what the root lacks:$lacking"
   apt_in_root update -qq
-  apt_in_root install -y -qq $packages >/dev/null
+  apt_in_root install -y -qq $lacking >/dev/null
 fi
 suite=$(date +%s)
 # the venv lives outside the copy and is kept; make reinstalls into it when pyproject.toml is

@@ -521,7 +521,7 @@ class ChopJob:
         return plan
 
     def hurry(self):
-        """Have the search finish its best tree now, one cut at a time (from any thread): the
+        """Have the search finish its best tree now, greedily (from any thread): the
         chop then goes on as usual with that plan."""
         self.hurried = True
 
@@ -569,10 +569,11 @@ class ChopJob:
 
 
 def search_note(plan):
-    """How the search ended, for a stage line: "" when it ran its course."""
-    return {"time limit": " (time limit reached: its best plan then finished one cut at a "
-                          "time)", "asked": " (stopped early: its best plan then finished one "
-                                            "cut at a time)"}.get(plan.stopped, "")
+    """When the first complete plan was known and how the search ended, for a stage line."""
+    notes = [] if plan.first_plan_s is None else [f"first plan after {plan.first_plan_s:.1f} s"]
+    notes += {"time limit": ["time limit reached: its best plan then was kept"],
+              "asked": ["stopped early: its best plan then was kept"]}.get(plan.stopped, [])
+    return f" ({'; '.join(notes)})" if notes else ""
 
 
 def chop_selected(doc, source_obj, settings=None, progress=None, should_stop=None, joints=None):

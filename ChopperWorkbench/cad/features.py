@@ -122,7 +122,7 @@ class Chop(Proxy):
         ("App::PropertyLength", "PrinterZ", "Printer", QT_TRANSLATE_NOOP("App::Property", "Build volume, Z"), 200.0, 0),
         ("App::PropertyInteger", "BeamWidth", "Search", QT_TRANSLATE_NOOP("App::Property", "Trees kept at each step of the beam search"), 4, SEARCH_ONLY),
         ("App::PropertyLength", "PlaneSpacing", "Search", QT_TRANSLATE_NOOP("App::Property", "Distance between candidate cut offsets"), 5.0, SEARCH_ONLY),
-        ("App::PropertyFloat", "TimeLimit", "Search", QT_TRANSLATE_NOOP("App::Property", "Seconds of beam search before its best tree is finished one cut at a time (0: no limit)"), 0.0, SEARCH_ONLY),
+        ("App::PropertyFloat", "TimeLimit", "Search", QT_TRANSLATE_NOOP("App::Property", "Seconds of beam search before its best tree is finished greedily and the better of it and the quick first plan is kept (0: no limit)"), 0.0, SEARCH_ONLY),
         ("App::PropertyString", "SearchStopped", "Search", QT_TRANSLATE_NOOP("App::Property", "Why the search was cut short ('time limit', 'asked'), or empty"), "", 1),
         ("App::PropertyFloat", "WeightPart", "Objectives", QT_TRANSLATE_NOOP("App::Property", "α_part: number of parts"), 1.0, SEARCH_ONLY),
         ("App::PropertyFloat", "WeightUtil", "Objectives", QT_TRANSLATE_NOOP("App::Property", "α_util: printer utilization"), 0.05, SEARCH_ONLY),

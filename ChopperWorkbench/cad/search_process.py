@@ -158,7 +158,9 @@ class Worker:
             with open(path) as f:
                 answer = json.load(f)
             if "plan" in answer:
-                return Plan.from_dict(answer["plan"])
+                plan = Plan.from_dict(answer["plan"])
+                plan.first_plan_s = answer.get("first_plan_s")
+                return plan
             kinds = {"SearchError": SearchError, "Cancelled": Cancelled, "ValueError": ValueError}
             raise kinds.get(answer["error"], RuntimeError)(answer["message"])
         self.errors.flush()
@@ -263,7 +265,7 @@ def main(folder):
     try:
         plan = search_here(mesh, given["settings"], progress, orphaned,
                            lambda: os.path.exists(os.path.join(folder, HURRY)))
-        answer = {"plan": plan.to_dict()}
+        answer = {"plan": plan.to_dict(), "first_plan_s": plan.first_plan_s}
     except (SearchError, Cancelled, ValueError) as error:
         traceback.print_exc()
         answer = {"error": type(error).__name__, "message": str(error)}

@@ -35,6 +35,8 @@ class Plan:
     objective: dict = field(default_factory=dict)      # {"total": f, name: f_k ...}
     print_frames: dict = field(default_factory=dict)   # leaf -> (3, 3) frame the search fitted it in
     stopped: str = ""         # why the beam search was cut short ("time limit", "asked"), or ""
+    first_plan_s: float = None  # s from the search's start to its first complete plan: a fact
+                                # of the search, not of the plan (to_dict leaves it out)
 
     def path(self, leaf):
         """[(cut index, BELOW|ABOVE)] from the root down to ``leaf``."""

@@ -40,7 +40,7 @@ class SearchSettings:
     youngs_modulus: float = 3500.0          # MPa (PLA)
     workers: int = 0                        # processes for the normals; 0 = all cores
     time_limit: float = None                # s of beam search; then the best tree is finished
-                                            # one cut at a time (None: no limit)
+                                            # greedily (None: no limit)
     start_method: str = None                # "fork" or "spawn"; None: search.default_start_method
 
     def validate(self):

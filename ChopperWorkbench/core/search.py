@@ -1,5 +1,6 @@
 """Beam search over BSP trees of planar cuts (paper §3.1, Algorithm 1)."""
 
+import copy
 import heapq
 import os
 import pickle
@@ -189,35 +190,48 @@ class Progress:
 TIME_LIMIT, ASKED = "time limit", "asked"      # Plan.stopped: why the beam was cut short
 
 
+# The quick plan's uniform directions (the octahedron's 9, plus each part's 3 box axes, against
+# the beam's 129 + 3), cut greedily (one tree): a complete plan in seconds, before the beam.
+QUICK_NORMALS = 9
+
+
 def search(mesh, settings, progress=None, should_stop=None, should_hurry=None):
     """Find a BSP of planar cuts after which every part of ``mesh`` fits the printer.
 
-    mesh: closed outward trimesh in mm (see part.prepare_mesh). progress(Progress) is called after
-    each beam step; should_stop() returning True raises Cancelled. Past settings.time_limit, or
-    once should_hurry() returns True (checked between steps), the beam keeps only its best tree
-    and finishes it one cut at a time (a complete plan: every part fits), or stops at once if
-    a finished tree is in it; Plan.stopped then says why. Returns a Plan."""
+    mesh: closed outward trimesh in mm (see part.prepare_mesh). A quick greedy plan comes first
+    (Progress step 0), then the beam search; the better-scoring complete plan is returned.
+    progress(Progress) is called after each step; should_stop() returning True raises
+    Cancelled. Past settings.time_limit, or once should_hurry() returns True (checked between
+    steps), the beam's best tree is finished greedily like the quick plan, and the better of
+    it and the plans already complete is returned; Plan.stopped then says why. Returns a
+    Plan."""
     started = time.perf_counter()
     problem = Problem(mesh, settings)
     root = Part.from_mesh(mesh, problem)
     root.seam_estimate = middle_seam(root, problem)
     first = Tree({0: root}, [0], [])
     first.score, first.scores = objectives.score_tree(problem, first)
+    max_steps = 4 * root.theta + 50  # each step adds a part; far past any sensible count
+    quick = _QuickFinisher(problem, should_stop, max_steps)
+    complete = [] if first.done else [t for t in [quick.finish(first)] if t is not None]
+    first_plan_s = time.perf_counter() - started if complete else None
+    if progress and complete:
+        progress(_progress(0, complete, 0, started, complete[0]))
     beam = [first]
     evaluated = 0
-    max_steps = 4 * root.theta + 50  # each step adds a part; far past any sensible count
     step = 0
     evaluator = _Evaluator(problem, should_stop)
-    width, stopped = settings.beam_width, ""
+    stopped = ""
     try:
         while not all(tree.done for tree in beam):
-            if not stopped:
-                stopped = _hurry(settings, started, should_hurry)
-                if stopped:           # the best tree, a finished one first, carries on alone
-                    width = 1
-                    beam = [min(beam, key=lambda t: (not t.done, t.score))]
-                    if beam[0].done:
-                        break
+            stopped = _hurry(settings, started, should_hurry)
+            if stopped:
+                leader = min(beam, key=lambda t: (not t.done, t.score))
+                if leader is not first:     # the root's greedy finish is the quick plan
+                    complete += [t for t in [quick.finish(leader)] if t is not None]
+                if complete:
+                    beam = []
+                    break
             step += 1
             if step > max_steps:
                 raise SearchError(f"no plan after {max_steps} cuts; try a larger printer volume")
@@ -232,22 +246,53 @@ def search(mesh, settings, progress=None, should_stop=None, should_hurry=None):
                     rejections[name] = rejections.get(name, 0) + n
             finished = [tree for tree in beam if tree.done]
             children.sort(key=lambda t: t.score)
-            beam = finished + children[:max(width - len(finished), 0)]
+            beam = finished + children[:max(settings.beam_width - len(finished), 0)]
             if not beam:
+                if complete:        # the quick plan's cuts were allowed: keep them
+                    break
                 raise SearchError(_rejection_advice(problem, rejections))
+            if first_plan_s is None and any(t.done for t in beam):
+                first_plan_s = time.perf_counter() - started
             if progress:
-                leader = min(beam, key=lambda t: t.score)
-                progress(Progress(step, [(t.score, len(t.leaves),
-                                          sum(t.parts[i].fits for i in t.leaves)) for t in beam],
-                                  evaluated, time.perf_counter() - started,
-                                  [(tuple(float(v) for v in c.normal), float(c.offset))
-                                   for c in leader.cuts]))
+                progress(_progress(step, beam, evaluated, started,
+                                   min(beam, key=lambda t: t.score)))
     finally:
         evaluator.close()
-    best = min(beam, key=lambda t: t.score)
+    best = min(complete + [t for t in beam if t.done], key=lambda t: t.score)
     return Plan(cuts=list(best.cuts), leaves=list(best.leaves),
                 objective={"total": best.score, **best.scores},
-                print_frames={i: best.parts[i].frame for i in best.leaves}, stopped=stopped)
+                print_frames={i: best.parts[i].frame for i in best.leaves}, stopped=stopped,
+                first_plan_s=first_plan_s)
+
+
+def _progress(step, beam, evaluated, started, leader):
+    return Progress(step, [(t.score, len(t.leaves), sum(t.parts[i].fits for i in t.leaves))
+                           for t in beam], evaluated, time.perf_counter() - started,
+                    [(tuple(float(v) for v in c.normal), float(c.offset)) for c in leader.cuts])
+
+
+class _QuickFinisher:
+    """Finishes a tree greedily: its largest part cut by the best candidate over QUICK_NORMALS
+    directions, until every part fits. In this process: a dozen normals cost less than
+    starting workers."""
+
+    def __init__(self, problem, should_stop, max_steps):
+        self.problem = copy.copy(problem)
+        self.problem.settings = replace(problem.settings, normal_count=QUICK_NORMALS,
+                                        beam_width=1, workers=1)
+        self.evaluator = _Evaluator(self.problem, should_stop)
+        self.max_steps = max_steps
+
+    def finish(self, tree):
+        """The finished tree, or None when every candidate of some part is rejected."""
+        for _ in range(self.max_steps):
+            if tree.done:
+                return tree
+            (grown, _, _), = self.evaluator.step([(tree, tree.largest_leaf())])
+            if not grown:
+                return None
+            tree = grown[0]
+        return None
 
 
 def _hurry(settings, started, should_hurry):

@@ -85,10 +85,23 @@ def open_task_panel(source, previous=None):
         return None
     from .task_panel import ChopTaskPanel
     panel = ChopTaskPanel(source, previous)
+    _show_document_view(source.Document)
     FreeCADGui.Control.showDialog(panel)
     # in view at once: FreeCAD 1.1 raises its Tasks view only later, if at all
     FreeCADGui.Control.showTaskView()
     return panel
+
+
+def _show_document_view(doc):
+    """Bring a view of ``doc`` to the front when another window (FreeCAD 1.1's Start page) is:
+    1.1 shows the Tasks panel as an overlay of the 3D view, hidden over the Start page."""
+    from PySide import QtGui
+    area = FreeCADGui.getMainWindow().centralWidget()
+    if not isinstance(area, QtGui.QMdiArea):
+        return
+    mine = [w for w in area.subWindowList() if w.windowTitle().startswith(doc.Label + " : ")]
+    if mine and area.activeSubWindow() not in mine:
+        area.setActiveSubWindow(mine[0])
 
 
 class PlaceConnectorsCommand:

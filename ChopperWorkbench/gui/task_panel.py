@@ -128,7 +128,7 @@ class ChopTaskPanel:
         self.bar = QtGui.QProgressBar()
         self.bar.setFormat(translate("Chopper", "%v of %m parts fit"))
         self.bar.hide()
-        # During the search: take the best tree now, finished one cut at a time
+        # During the search: take the best tree now, finished greedily
         self.hurry = QtGui.QPushButton(translate("Chopper", "Use the best plan so far"))
         self.hurry.setToolTip(translate(
             "Chopper", "Stop improving: the best tree of the search is finished one cut at a "
@@ -457,8 +457,7 @@ class ChopTaskPanel:
         if self.running:
             self.job.hurry()
             self.hurry.setEnabled(False)
-            self.status.setText(translate("Chopper", "Finishing the best plan so far, one cut "
-                                                     "at a time…"))
+            self.status.setText(translate("Chopper", "Finishing the best plan so far…"))
 
     def _poll(self):
         """GUI thread: show the worker's progress and the best tree's cuts; build the result
@@ -467,10 +466,17 @@ class ChopTaskPanel:
         if p is not None and p is not self._shown:
             self._shown = p
             best = min(p.beam)
-            self.status.setText(translate(
-                "Chopper", "Step {0}: the best plan so far has {1} parts, {2} of them fit "
-                           "(objective {3:.3f}, lower is better); {4} cuts evaluated, {5:.0f} s")
-                .format(p.step, best[1], best[2], best[0], p.candidates, p.elapsed_s))
+            if p.step == 0:         # the quick plan: complete, shown while the beam searches
+                self.status.setText(translate(
+                    "Chopper", "A first plan: {0} pieces (objective {1:.3f}, lower is better) "
+                               "after {2:.0f} s; searching for a better one…")
+                    .format(best[1], best[0], p.elapsed_s))
+            else:
+                self.status.setText(translate(
+                    "Chopper", "Step {0}: the best plan so far has {1} parts, {2} of them fit "
+                               "(objective {3:.3f}, lower is better); {4} cuts evaluated, "
+                               "{5:.0f} s")
+                    .format(p.step, best[1], best[2], best[0], p.candidates, p.elapsed_s))
             self.bar.setRange(0, best[1])
             self.bar.setValue(best[2])
             self._show_preview(p.cuts)
