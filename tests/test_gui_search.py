@@ -86,6 +86,12 @@ def console_text():
 
 try:
     Gui.activateWorkbench("ChopperWorkbench")
+    # FreeCAD opens its Start page once its event loop runs: let it first, so that Chop opens
+    # its panel as it does for a user (FreeCAD 1.1 hides the Tasks overlay over the Start page)
+    area, shown_by = Gui.getMainWindow().centralWidget(), time.time() + 5
+    while time.time() < shown_by and not any(
+            w.windowTitle().startswith("Start") for w in area.subWindowList()):
+        pump(0.1)
     from ChopperWorkbench.gui import task_panel
     from ChopperWorkbench.cad import document, features, search_process
     res["stdin_has_close"] = hasattr(sys.stdin, "close")
@@ -120,8 +126,14 @@ try:
         if w.mapTo(panel.form, QtCore.QPoint(w.width(), 0)).x() > panel.form.width()]
     res["own_scroll_areas"] = len(panel.form.findChildren(QtGui.QScrollArea))
     # by role: FreeCAD 1.1 adds the task dialog's buttons as its own, not as standard buttons
-    cancel = [button for b in mw.findChildren(QtGui.QDialogButtonBox) if b.isVisible()
-              for button in b.buttons() if b.buttonRole(button) == QtGui.QDialogButtonBox.RejectRole]
+    def cancel_buttons():
+        return [button for b in mw.findChildren(QtGui.QDialogButtonBox) if b.isVisible()
+                for button in b.buttons()
+                if b.buttonRole(button) == QtGui.QDialogButtonBox.RejectRole]
+    # FreeCAD 1.1 slides its Tasks overlay in: whole once the slide is over
+    wait_for(lambda: any(b.visibleRegion().boundingRect().width() == b.width()
+                         for b in cancel_buttons()), 3.0)
+    cancel = cancel_buttons()
     res["cancel_visible"] = [(b.visibleRegion().boundingRect().width(), b.width()) for b in cancel]
     status_top = panel.status.mapTo(panel.form, QtCore.QPoint(0, 0)).y()
     res["status_in_view"] = status_top < 10 and panel.status.isVisible()
