@@ -25,7 +25,7 @@ MODELS = {
     "chair": (os.path.join(CORPUS, "step", "freecadlib_SimpleChair.step"), "200x200x200"),
     "ftc06": (os.path.join(CORPUS, "step", "nist_ftc_06_asme1_ap242.step"), "200x200x200"),
 }
-STAGES = ("search", "connectors", "cad", "export", "total")
+STAGES = ("search", "connectors", "cad", "export", "total")   # report.json's timings_s
 
 
 def chop_once(checkout, name):
@@ -41,7 +41,7 @@ def chop_once(checkout, name):
         with open(os.path.join(out, "report.json")) as f:
             report = json.load(f)
     timings = report["timings_s"]
-    return {**{stage: timings[stage] for stage in STAGES},
+    return {**{stage + "_s": timings[stage] for stage in STAGES},
             "first_plan_s": report["search"].get("first_plan_s"),
             "pieces": sum(p["name"].startswith("Piece") for p in report["pieces"]),
             "connectors": len(report["connectors"])}
@@ -51,7 +51,7 @@ def measure(checkout, name, runs):
     done = [chop_once(checkout, name) for _ in range(runs)]
     row = {"model": name, "runs": runs,
            "pieces": done[0]["pieces"], "connectors": done[0]["connectors"]}
-    for key in STAGES + ("first_plan_s",):
+    for key in [stage + "_s" for stage in STAGES] + ["first_plan_s"]:
         values = [d[key] for d in done if d[key] is not None]
         row[key] = statistics.median(values) if values else None
     return row
@@ -59,7 +59,7 @@ def measure(checkout, name, runs):
 
 def table(rows, baseline):
     before = {r["model"]: r for r in (baseline or {}).get("rows", [])}
-    keys = ("first_plan_s",) + STAGES
+    keys = ["first_plan_s"] + [stage + "_s" for stage in STAGES]
     lines = ["| model | pieces | connectors | first plan s | search s | connectors s | cutting s "
              "| export s | total s |", "|---" * 9 + "|"]
 
