@@ -68,6 +68,8 @@ def table(rows, baseline):
         if value is None:
             return "–"
         old = None if base is None else base.get(key)
+        if key == "first_plan_s" and base is not None and old is None:
+            old = base["search_s"]      # a search without a quick plan: its plan at its end
         if old is None:
             return f"{value:.1f}"
         return f"{value:.1f} (was {old:.1f}, {old / value:.1f}×)"
@@ -105,15 +107,21 @@ def main():
     if args.baseline:
         with open(args.baseline) as f:
             baseline = json.load(f)
-        text = (f"# A full chop, stage by stage\n\nMeasured at {commit} against "
-                f"{baseline['commit']} (`make bench-speed BASELINE=…`), {os.cpu_count()} cores, "
-                "default settings, by the command line; medians of "
-                f"{args.runs} runs (the machine is shared: compare ratios). 'first plan': when "
-                "the search had its first complete plan; 'cutting': the B-rep pieces, their "
-                "connectors and labels.\n\n" + table(rows, baseline) + "\n")
+        text = markdown(result, baseline)
         with open(os.path.join(args.out, "speed.md"), "w") as f:
             f.write(text)
         print(text)
+
+
+def markdown(result, baseline):
+    """bench/speed.md from speed.json's ``result`` and the baseline's."""
+    runs = result["rows"][0]["runs"] if result["rows"] else 0
+    return (f"# A full chop, stage by stage\n\nMeasured at {result['commit']} against "
+            f"{baseline['commit']} (`make bench-speed BASELINE=…`), {result['cores']} cores, "
+            f"default settings, by the command line; medians of {runs} runs (the machine is "
+            "shared: compare ratios). 'first plan': when the search had its first complete "
+            "plan (a search without the quick plan has it at its end); 'cutting': the B-rep "
+            "pieces, their connectors and labels.\n\n" + table(result["rows"], baseline) + "\n")
 
 
 if __name__ == "__main__":
