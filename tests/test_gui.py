@@ -60,6 +60,9 @@ def answer_install_dialog(w):
             res["install"]["started"] = time.time()
             widget("install").click()
             return
+    if "started" in res["install"] and "closed_while_installing" not in res["install"]:
+        w.reject()                     # Escape while pip runs: the dialog stays
+        res["install"]["closed_while_installing"] = not w.isVisible()
     if widget("close").isEnabled():    # pip has finished (or was never started)
         res["install"]["status"] = widget("status").text()
         res["install"]["log"] = widget("log").toPlainText()[-4000:]
@@ -339,6 +342,7 @@ def test_the_install_dialog_makes_a_fresh_user_folder_work(tmp_path):
     dialog = result["install"]
     assert dialog["install_enabled"], "no pip for FreeCAD's Python: " + dialog.get("status", "")
     print("pip installed %s in %.0f s" % (", ".join(result["missing"]), dialog["seconds"]))
+    assert dialog["closed_while_installing"] is False
     assert dialog["status"] == "Installed: Chopper is ready.", dialog["log"]
     assert not dialog["restart_offered"]
     installed = Path(result["packages_dir"])

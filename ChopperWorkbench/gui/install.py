@@ -125,7 +125,15 @@ class InstallDialog:
     def __init__(self, missing, optional=()):
         from PySide import QtCore, QtGui
         self.names = list(missing) + list(optional)
-        self.dialog = dialog = QtGui.QDialog(FreeCADGui.getMainWindow())
+        installer = self
+
+        class Dialog(QtGui.QDialog):
+            def reject(self):           # Escape or the window's close button
+                if installer.running():     # closing would kill pip mid-install
+                    return
+                super().reject()
+
+        self.dialog = dialog = Dialog(FreeCADGui.getMainWindow())
         dialog.setObjectName("ChopperInstallDialog")
         dialog.setWindowTitle(translate("Chopper", "Chopper: install Python packages"))
         layout = QtGui.QVBoxLayout(dialog)
@@ -175,6 +183,10 @@ class InstallDialog:
             self.status.setText(translate(
                 "Chopper", "FreeCAD's Python has no pip: install it first (on Debian and "
                 "Ubuntu: sudo apt-get install python3-pip), then restart FreeCAD."))
+
+    def running(self):
+        from PySide import QtCore
+        return self.process is not None and self.process.state() != QtCore.QProcess.NotRunning
 
     def install(self):
         """Start pip (asynchronously: the dialog stays responsive and shows its output)."""
