@@ -14,8 +14,10 @@ import pytest
 from conftest import ROOT
 from test_cli import chopper, read_back
 
-pytestmark = pytest.mark.skipif(shutil.which("openscad") is None,
-                                reason="the openscad binary is not installed (make setup does)")
+pytestmark = pytest.mark.skipif(
+    shutil.which("openscad") is None,
+    reason="OpenSCAD is not installed: make setup installs it where apt has it, elsewhere see "
+           "https://openscad.org/downloads.html")
 
 ENCLOSURE = os.path.join(ROOT, "samples", "enclosure.scad")
 PRINTER = "200x200x200"
