@@ -111,11 +111,6 @@ def missing_message(missing):
     ).format(", ".join(missing), hint)
 
 
-def why(name):
-    """What the package is for (its comment in pyproject.toml)."""
-    return next((r.why for r in requirements() if r.name == name), "")
-
-
 class InstallDialog:
     """Installs the missing packages with pip, showing pip's output as it goes, then makes them
     importable in this session (their folder on sys.path) or, where an import still fails,
@@ -139,10 +134,11 @@ class InstallDialog:
         layout = QtGui.QVBoxLayout(dialog)
         lines = [translate("Chopper", "Chopper needs these Python packages, which FreeCAD's "
                            "Python does not have:")]
-        lines += ["  %s: %s" % (name, why(name)) for name in missing]
+        why = {r.name: r.why for r in requirements()}   # each one's comment in pyproject.toml
+        lines += ["  %s: %s" % (name, why.get(name, "")) for name in missing]
         if optional:
             lines.append(translate("Chopper", "and works faster with:"))
-            lines += ["  %s: %s" % (name, why(name)) for name in optional]
+            lines += ["  %s: %s" % (name, why.get(name, "")) for name in optional]
         lines.append(translate("Chopper", "Install puts them in {0} (FreeCAD's folder for "
                                "user packages) with pip, for FreeCAD's Python {1}.")
                      .format(user_packages_dir(), "%d.%d" % sys.version_info[:2]))
