@@ -22,6 +22,11 @@ system:
 	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq freecad-python3 xvfb xauth fonts-dejavu-core python3-venv python3-pip \
 	  || DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq freecad xvfb xauth fonts-dejavu-core python3-venv python3-pip; \
 	fi
+	@if ! command -v prusa-slicer >/dev/null; then \
+	  echo "Installing PrusaSlicer from apt (the slicer that judges the plates)"; \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq prusa-slicer >/dev/null 2>&1 \
+	  || echo "PrusaSlicer: no package here; the slicing test skips (https://www.prusa3d.com/prusaslicer/)"; \
+	fi
 	@if ! command -v openscad >/dev/null; then \
 	  echo "Installing OpenSCAD from apt"; \
 	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq openscad >/dev/null 2>&1 \
@@ -69,11 +74,15 @@ bench-limits: setup
 bench-shells: setup
 	$(VENV)/bin/python bench/shells.py --out bench
 
-# Print poses, plates and labels on the sample bracket and three corpus cases (bench/print_ready.md),
-# and the bracket's assembly sheet as docs/images/assembly_bracket.png (drawn by rsvg-convert).
+# How the pieces print: the sample bracket and three corpus cases chopped, every plate sliced by
+# PrusaSlicer (bench/print.md: hours, filament, support share); BASELINE=COMMIT also measures a
+# clone of that commit, side by side. Draws docs/images/assembly_bracket.png (rsvg-convert).
 bench-print: setup
 	@command -v rsvg-convert >/dev/null || DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq librsvg2-bin
-	$(VENV)/bin/python bench/print_ready.py --out bench
+	@if [ -n "$(BASELINE)" ]; then \
+	  rm -rf /tmp/chopper-print-baseline && git clone -q . /tmp/chopper-print-baseline \
+	  && git -C /tmp/chopper-print-baseline checkout -q $(BASELINE); fi
+	$(VENV)/bin/python bench/print.py --out bench $(if $(BASELINE),--checkout /tmp/chopper-print-baseline) $(PRINT_ARGS)
 
 # The OpenSCAD side timed: a .scad chopped (exact and mesh paths), its pieces rendered back from
 # chop.scad (bench/openscad.md), and the README's picture of them.

@@ -162,9 +162,11 @@ def _parser():
                       "are written and the run exits with 2")
     chop.add_argument("--weight", action="append", default=[], metavar="NAME=VALUE",
                       type=weight, help="objective weight α (repeatable): part, util, "
-                      "connector, fragility, seam, symmetry, structure; 0 switches one off. "
-                      "Defaults are the paper's: 1, 0.05, 1, 1, 0.1, 0.25; connector is 0 with "
-                      "--connector none and structure 1 only with --upright")
+                      "connector, fragility, seam, symmetry, structure, support; 0 switches one "
+                      "off. Defaults are the paper's: 1, 0.05, 1, 1, 0.1, 0.25; connector is 0 "
+                      "with --connector none and structure 1 only with --upright; support "
+                      "(ours: support volume as much as an average piece costs this many parts) "
+                      "2")
     chop.add_argument("--upright", type=vector, metavar="X,Y,Z",
                       help="the model's up direction in use: turns on the structural objective "
                       "(cuts avoid the sections most stressed by its own weight)")

@@ -140,6 +140,34 @@ def test_export_writes_plates_and_an_assembly_sheet(doc, tmp_path):
         assert step["cut"] in html and sum(step["connectors"].values()) > 0
 
 
+def test_the_plates_slice_in_prusaslicer_with_and_without_supports(doc, tmp_path):
+    """The judge a person at a printer uses (bench/slicer.py: PrusaSlicer's CLI with its stock
+    PLA profile): every plate slices; it slices without supports too (each piece sits on the
+    bed by a face), and with supports on, the slicer adds next to none (pegs and sockets lie
+    where a slicer needs no support for them); the filament covers the pieces' walls."""
+    from bench import slicer
+    from ChopperWorkbench.cad import document, export, features
+    reason = slicer.available()
+    if reason:
+        pytest.skip(reason)
+    chop = chopped(doc)
+    folder = tmp_path / "out"
+    export.export_chop(chop, folder, formats=("stl",))
+    report = json.loads((folder / "report.json").read_text())
+    printer = features.Chop.printer(chop)
+    filament_mm3, support_m, total_m = 0.0, 0.0, 0.0
+    for plate in report["plates"]["plates"]:
+        path = str(folder / "plates" / plate["3mf"])
+        sliced = slicer.slice_plate(path, printer)
+        slicer.slice_plate(path, printer, supports=False)       # raises if a piece hangs
+        support_m += sliced["support_m"]
+        total_m += sliced["filament_m"]
+        filament_mm3 += sliced["filament_m"] * 1000 * np.pi * 1.75 ** 2 / 4
+    volume = sum(p.Shape.Volume for p in document.pieces_of(chop))
+    assert 0.15 * volume < filament_mm3 < 1.2 * volume
+    assert support_m / total_m < 0.02, f"{100 * support_m / total_m:.1f} % support"
+
+
 def test_every_piece_is_labelled_on_its_cut_faces_clear_of_its_connectors(doc):
     """The bar's pieces carry "1→2", "2→1" and "2→3", "3→2": each label is the volume it says
     it takes out of its piece, 0.6 mm deep, MinWall clear of every connector; switching Labels

@@ -131,6 +131,7 @@ class Chop(Proxy):
         ("App::PropertyFloat", "WeightSeam", "Objectives", QT_TRANSLATE_NOOP("App::Property", "α_seam: seams in hidden places"), 0.1, SEARCH_ONLY),
         ("App::PropertyFloat", "WeightSymmetry", "Objectives", QT_TRANSLATE_NOOP("App::Property", "α_symmetry: cuts that respect the model's symmetry"), 0.25, SEARCH_ONLY),
         ("App::PropertyFloat", "WeightStructure", "Objectives", QT_TRANSLATE_NOOP("App::Property", "α_structure: no cuts through stressed sections (needs Upright)"), 1.0, SEARCH_ONLY),
+        ("App::PropertyFloat", "WeightSupport", "Objectives", QT_TRANSLATE_NOOP("App::Property", "α_support: pieces that print with little support (support as much as an average piece's volume costs this many parts)"), 2.0, SEARCH_ONLY),
         ("App::PropertyVector", "Upright", "Objectives", QT_TRANSLATE_NOOP("App::Property", "Up direction as printed and used; (0,0,0): no structural analysis"), None, SEARCH_ONLY),
         ("App::PropertyLinkSubListGlobal", "AvoidSeams", "Objectives", QT_TRANSLATE_NOOP("App::Property", "Faces of the source where seams should not run"), None, SEARCH_ONLY),
         ("App::PropertyLinkSubListGlobal", "PreferSeams", "Objectives", QT_TRANSLATE_NOOP("App::Property", "Faces of the source where seams may run"), None, SEARCH_ONLY),
@@ -165,7 +166,8 @@ class Chop(Proxy):
 
     WEIGHTS = {"part": "WeightPart", "util": "WeightUtil", "connector": "WeightConnector",
                "fragility": "WeightFragility", "seam": "WeightSeam",
-               "symmetry": "WeightSymmetry", "structure": "WeightStructure"}
+               "symmetry": "WeightSymmetry", "structure": "WeightStructure",
+               "support": "WeightSupport"}
 
 
 class CutPlane(Proxy):

@@ -57,12 +57,16 @@ class PrintPose:
         return {"rotation": pose.rotation.tolist(), "down": pose.down.tolist(),
                 "bed_face": self.bed_face, "on_cut": self.cut_label,
                 "bed_contact_mm2": pose.contact_mm2, "flat_face_down": pose.flat,
-                "support_area_mm2": pose.support_mm2, "overhang_max_deg": pose.overhang_max_deg,
+                "support_area_mm2": pose.support_mm2, "support_volume_mm3": pose.support_mm3,
+                "overhang_max_deg": pose.overhang_max_deg,
                 "extents_mm": pose.extents.tolist(), "fits": pose.fits,
                 "plain_pose_support_area_mm2": self.plain.support_mm2,
                 "plain_pose_on_a_peg": self.plain.on_peg,
                 **({} if pose.flat else {"note": "no flat face on the bed: every pose with one "
-                                                 "needs more support (or stands on a peg)"})}
+                                                 "needs more support (or stands on a peg)"}),
+                **({"tall": f"{pose.extents[2]:.0f} mm high on a narrow base: every pose "
+                            f"on a wider one does not fit the printer or stands on a peg"}
+                   if pose.tall else {})}
 
 
 def print_poses(chop, overhang_deg=printpose.OVERHANG_DEG):
@@ -149,6 +153,7 @@ def support_summary(poses, overhang_deg=printpose.OVERHANG_DEG):
     pieces = [p for p in poses if isinstance(p.obj.Proxy, features.Piece)]
     return {"overhang_deg": overhang_deg,
             "support_area_mm2": sum(p.pose.support_mm2 for p in pieces),
+            "support_volume_mm3": sum(p.pose.support_mm3 for p in pieces),
             "plain_pose_support_area_mm2": sum(p.plain.support_mm2 for p in pieces),
             "pieces_on_a_flat_face": sum(p.pose.flat for p in pieces),
             "pieces_on_a_cut_face": sum(p.pose.cut is not None for p in pieces),

@@ -13,7 +13,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 # Paper §4 weights; α_structure is off unless the user gives an upright direction.
 DEFAULT_WEIGHTS = {"part": 1.0, "util": 0.05, "connector": 1.0, "fragility": 1.0, "seam": 0.1,
-                   "symmetry": 0.25, "structure": 0.0}
+                   "symmetry": 0.25, "structure": 0.0, "support": 2.0}
 CONNECTOR_RATIO_LIMIT = 10.0        # T_c of eq. 4
 # What a cross-section component too thin for any connector costs, in parts, when the search
 # may leave it glued (else ∞): half a part. The part count comes first, as in the paper; among
@@ -356,8 +356,25 @@ def symmetry_samples(cuts, rows):
     return boundary_samples(cuts.seams, rows, SYMMETRY_SAMPLES_PER_CUT)
 
 
+class Support(Objective):
+    """f_support = Σ_P S(P) / V over the parts that fit, S(P) the support volume (mm³) P needs
+    on the best face of its box (Part.support), V the model's volume: support as much as an
+    average piece's volume costs α_support parts. Not ours but the slicer's judgement: a piece
+    that fits the printer only tilted stands on an edge with half its faces overhanging.
+    Unknown before the cut is made, so a candidate's lower bound is 0: it ranks the trees the
+    beam grows."""
+    name = "support"
+
+    def batch(self, problem, b):
+        return np.zeros(b.m)
+
+    def tree(self, problem, tree):
+        return sum(tree.parts[i].support(problem) for i in tree.leaves
+                   if tree.parts[i].fits) / problem.volume
+
+
 ALL_OBJECTIVES = (PartCount(), Utilization(), Fragility(), Connector(), Seam(), Symmetry(),
-                  Structure())
+                  Structure(), Support())
 
 
 def score_batch(problem, tree, target, cuts, leaves, chosen=None):

@@ -48,6 +48,16 @@ class Part:
         vertices, faces = state["mesh"]
         self.__dict__.update(state, mesh=trimesh.Trimesh(vertices, faces, process=False))
 
+    def support(self, problem):
+        """mm³ of support the part needs printed on a face of its box (core.printpose
+        .frame_support; inf when the box fits the printer in none), made when first asked."""
+        if getattr(self, "_support", None) is None:
+            from . import printpose
+            tri = printpose.Triangles(self.mesh.vertices, self.mesh.faces)
+            self._support = printpose.frame_support(tri, self.frame, self.extents,
+                                                    problem.printer, problem.overhang_deg)[0]
+        return self._support
+
     def seam_penalty(self, problem):
         """(F,) seam penalty of each face: made with the part when it does not fit (it will be
         cut), else when first asked (a fitting part is normally never cut)."""

@@ -12,15 +12,19 @@ import trimesh
 
 from . import obb
 
-OVERHANG_DEG = 45.0     # faces leaning out more than this from vertical, facing down, need support
+# Faces leaning out more than this from vertical, facing down, need support: PrusaSlicer's stock
+# profiles support slopes flatter than 50° from horizontal, so a 45° face gets support.
+OVERHANG_DEG = 40.0
 # A peg pointing down more than this below horizontal would stand on the bed or need support.
 PEG_DOWN_DEG = 15.0
 HULL_DIRECTIONS = 32    # the largest convex-hull facets tried as the face on the bed
-# Support areas within this of the least count as equal: then a flat face on the bed, a cut
-# face, a larger face win. mm², fraction of the piece's area (round-off), fraction of the least
-# support: a flat face down is worth up to as much support again (it holds the piece to the
-# bed; a part balanced on an edge or tilted 45° may need little support and print badly).
-SUPPORT_TIE_MM2, SUPPORT_TIE_FRACTION, FLAT_WORTH = 1.0, 1e-3, 1.0
+# Support volumes (support_volume: what the slicer fills) within SUPPORT_TIE_MM3 or
+# SUPPORT_TIE_FRACTION of the piece's box (round-off), or within SUPPORT_CLOSE of the least,
+# count as equal: then a cut face on the bed, a larger face on the bed win. A flat face on the bed
+# is worth up to FLAT_WORTH as much support again as the least (it holds the piece to the bed;
+# a piece balanced on an edge may need little support and print badly).
+SUPPORT_TIE_MM3, SUPPORT_TIE_FRACTION, SUPPORT_CLOSE, FLAT_WORTH = 100.0, 1e-4, 0.1, 1.0
+TALL_RATIO = 3.0        # a pose higher than this × its base's short side is avoided
 FLAT_FRACTION = 0.002   # a bed contact below this fraction of the piece's area is not a flat face
 
 
@@ -32,7 +36,9 @@ class Pose:
     support_mm2: area of the faces that need support (steeper than OVERHANG_DEG from vertical,
     facing down, not on the bed); overhang_max_deg: the steepest downward face not on the bed
     (0: none faces down); extents: (3,) mm on the printer; fits; on_peg: a peg points down;
-    flat: the contact is a face, not a point or an edge."""
+    flat: the contact is a face, not a point or an edge; support_mm3: support_volume;
+    tall: higher than TALL_RATIO × the short side of what rests on the bed (it may topple or
+    wobble while printing)."""
     rotation: np.ndarray
     down: np.ndarray
     contact_mm2: float
@@ -43,6 +49,8 @@ class Pose:
     fits: bool
     on_peg: bool
     flat: bool = True
+    support_mm3: float = 0.0
+    tall: bool = False
     on_bed: np.ndarray = field(default=None, repr=False)     # (m,) the triangles on the bed
 
 
@@ -103,8 +111,45 @@ def evaluate(tri, rotation, pegs=(), cuts=(), overhang_deg=OVERHANG_DEG, extents
         extents = np.ptp(turned, axis=0) if len(turned) else np.zeros(3)
     extents = np.asarray(extents, float)
     fits = printer is None or bool(np.all(extents <= np.asarray(printer, float) + 1e-6))
+    base = tri.vertices[tri.faces[on_bed].ravel()] @ rotation[:2].T
+    short = float(np.ptp(base, axis=0).min()) if len(base) else 0.0
     return Pose(rotation, down, contact, cut, float(tri.areas[steep].sum()), overhang, extents,
-                fits, on_peg, contact >= FLAT_FRACTION * tri.total_area, on_bed)
+                fits, on_peg, contact >= FLAT_FRACTION * tri.total_area,
+                support_volume(tri, down, overhang_deg), extents[2] > TALL_RATIO * short, on_bed)
+
+
+def support_volume(tri, down, overhang_deg=OVERHANG_DEG):
+    """mm³ a slicer fills with support under the piece resting on its lowest point with ``down``
+    (3,) into the bed: each face leaning out more than ``overhang_deg`` from vertical and facing
+    down, not on the bed, times the height of its centre above the bed, over its area seen from
+    below. What support costs grows with that volume: a face held up 100 mm from the bed takes
+    ten times the filament of one at 10 mm."""
+    down = np.asarray(down, float)
+    heights = tri.vertices @ down
+    lowest = heights.max() if len(heights) else 0.0
+    facing = tri.normals @ down
+    steep = facing > np.sin(np.radians(overhang_deg))
+    above = lowest - heights[tri.faces].mean(axis=1)
+    held = steep & (above > tri.bed_tolerance)
+    return float(np.sum(tri.areas[held] * facing[held] * above[held]))
+
+
+def frame_support(tri, frame, extents, printer, overhang_deg=OVERHANG_DEG):
+    """(support volume mm³, down (3,)) of the best of the six poses that lay a box ``frame``
+    (rows: axes) of ``extents`` on the printer with a face of it on the bed, among those the box
+    fits in; (inf, None) when it fits in none."""
+    printer = np.asarray(printer, float)
+    best = (np.inf, None)
+    for axis in range(3):
+        bed = np.sort(np.delete(np.asarray(extents, float), axis))
+        if extents[axis] > printer[2] + 1e-6 or np.any(bed > np.sort(printer[:2]) + 1e-6):
+            continue
+        for sign in (1.0, -1.0):
+            down = sign * np.asarray(frame[axis], float)
+            volume = support_volume(tri, down, overhang_deg)
+            if volume < best[0]:
+                best = (volume, down)
+    return best
 
 
 def candidate_downs(tri, cuts=(), frames=()):
@@ -142,9 +187,9 @@ def best_pose(vertices, faces, printer, pegs=(), cuts=(), rotations=(), measure=
     axes: the pose the search fitted it in) with its in-plane turn and that turn swapped, and the
     ``rotations`` themselves. Of those that fit (``measure(rotation)``: the real extents, checked
     for the chosen one only; default the triangles'), prefer in order: not standing on a peg,
-    the least support (within SUPPORT_TIE_MM2, SUPPORT_TIE_FRACTION of the piece's area or
-    FLAT_WORTH of the least counts as equal), a flat face on the bed, a cut face on the bed, the
-    larger face on the bed. When nothing fits (cannot happen for a piece the chop made) the
+    not tall, a flat face on the bed (unless it needs more than FLAT_WORTH as much support
+    again as the least), the least support volume (ties: SUPPORT_TIE_MM3, SUPPORT_TIE_FRACTION,
+    SUPPORT_CLOSE), a cut face on the bed, the larger face on the bed. When nothing fits (cannot happen for a piece the chop made) the
     least oversize pose is returned, fits False."""
     tri = Triangles(vertices, faces)
     printer = np.asarray(printer, float)
@@ -154,14 +199,18 @@ def best_pose(vertices, faces, printer, pegs=(), cuts=(), rotations=(), measure=
     poses = [evaluate(tri, t, pegs, cuts, overhang_deg, printer=printer)
              for r in turns for t in (r, np.stack([r[1], -r[0], r[2]]))]
     fitting = [p for p in poses if p.fits]
+    box = float(np.prod(np.ptp(tri.vertices, axis=0))) if len(tri.vertices) else 0.0
     while fitting:
-        first = min(fitting, key=lambda p: (p.on_peg, p.support_mm2))
-        tie = max(SUPPORT_TIE_MM2, SUPPORT_TIE_FRACTION * tri.total_area,
-                  FLAT_WORTH * first.support_mm2)
-        near = [p for p in fitting if p.on_peg == first.on_peg
-                and p.support_mm2 <= first.support_mm2 + tie]
-        choice = min(near, key=lambda p: (not p.flat, p.cut is None, -p.contact_mm2,
-                                          p.support_mm2))
+        first = min(fitting, key=lambda p: (p.on_peg, p.tall, p.support_mm3))
+        tie = max(SUPPORT_TIE_MM3, SUPPORT_TIE_FRACTION * box)
+        pool = [p for p in fitting if (p.on_peg, p.tall) == (first.on_peg, first.tall)]
+        flat = [p for p in pool if p.flat]
+        if flat and min(p.support_mm3 for p in flat) <= first.support_mm3 + max(
+                tie, FLAT_WORTH * first.support_mm3):
+            pool = flat
+        least = min(p.support_mm3 for p in pool)
+        near = [p for p in pool if p.support_mm3 <= least + max(tie, SUPPORT_CLOSE * least)]
+        choice = min(near, key=lambda p: (p.cut is None, -p.contact_mm2, p.support_mm3))
         if measure is None:
             return choice
         real = np.asarray(measure(choice.rotation), float)

@@ -39,6 +39,8 @@ class SearchSettings:
     density: float = 1.24e-9                # tonne/mm³ (PLA)
     youngs_modulus: float = 3500.0          # MPa (PLA)
     workers: int = 0                        # processes for the normals; 0 = all cores
+    overhang_deg: float = 40.0              # faces leaning out more than this from vertical
+                                            # need support (core.printpose.OVERHANG_DEG)
     time_limit: float = None                # s of beam search; then the best tree is finished
                                             # greedily (None: no limit)
     start_method: str = None                # "fork" or "spawn"; None: search.default_start_method
@@ -52,6 +54,8 @@ class SearchSettings:
             raise ValueError("the number of normals must be at least 1")
         if not self.plane_spacing > 0:
             raise ValueError("plane spacing must be a positive length in mm")
+        if not 0 < self.overhang_deg < 90:
+            raise ValueError("the overhang angle must be between 0 and 90 degrees")
         if self.time_limit is not None and not self.time_limit > 0:
             raise ValueError("the time limit must be a positive number of seconds")
         unknown = set(self.weights) - {o.name for o in objectives.ALL_OBJECTIVES}
@@ -70,6 +74,8 @@ class Problem:
         self.plane_spacing = float(settings.plane_spacing)
         extents, _ = obb.extents_in_frame(mesh.vertices, obb.minimum_obb_frame(mesh.vertices))
         self.theta0 = int(obb.theta(extents, self.printer)[0])
+        self.volume = float(mesh.volume)
+        self.overhang_deg = float(settings.overhang_deg)
         self.d0 = float(np.linalg.norm(extents))               # diagonal of the input's OBB
         self.weights = dict(settings.weights)
         if settings.upright is None:
