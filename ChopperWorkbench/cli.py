@@ -125,6 +125,11 @@ def _parser():
                       "so every piece still fits (default: no limit). Ctrl-C "
                       "during the search does the same at once (exit status "
                       f"{EXIT_STOPPED_EARLY}); Ctrl-C twice stops without writing")
+    chop.add_argument("--overhang", type=float, default=search.overhang_deg, metavar="DEG",
+                      help="faces leaning out more than this from vertical need support: the "
+                      "search prefers pieces that need little, and each piece goes on the bed "
+                      "where it needs least (default "
+                      f"{search.overhang_deg:g}, as PrusaSlicer's stock profiles)")
     chop.add_argument("--plane-spacing", type=float, default=search.plane_spacing, metavar="MM",
                       help="distance between candidate cut offsets, in mm (default "
                       f"{search.plane_spacing:g})")
@@ -261,6 +266,9 @@ def chop_command(args, say):
         raise UsageError("--normals must be at least 1")
     if args.time_limit is not None and not args.time_limit > 0:
         raise UsageError("--time-limit must be a positive number of seconds")
+    if not 0 < args.overhang < 90:
+        raise UsageError(f"--overhang must be between 0 and 90 degrees from vertical, not "
+                         f"{args.overhang:g}")
     from .core.connectors import ConnectorSettings
     joints = ConnectorSettings(args.connector, args.connector_radius,
                                min(args.min_connector_radius, args.connector_radius),
@@ -277,7 +285,7 @@ def chop_command(args, say):
                               **joints.search_room(),
                               upright=args.upright,
                               normal_count=args.normals, workers=args.workers,
-                              time_limit=args.time_limit,
+                              time_limit=args.time_limit, overhang_deg=args.overhang,
                               density=args.density * 1e-9, youngs_modulus=args.youngs_modulus)
     try:
         with export.staged_folder(args.out, args.overwrite) as staging:

@@ -298,6 +298,15 @@ def test_bad_input_gives_one_line_exit_2_and_no_output(make_input, printer, mess
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out")]   # no staging left
 
 
+@pytest.mark.parametrize("angle", ["95", "0"])
+def test_an_overhang_angle_outside_0_to_90_is_refused(angle, tmp_path):
+    out = tmp_path / "out"
+    code, _, stderr = chopper(model_case("moon_wrench.stl")["path"], "--printer", "200x200x200",
+                              "--overhang", angle, "--out", out)
+    assert code == 2 and "--overhang must be between 0 and 90 degrees" in stderr, stderr
+    assert len(stderr.strip().splitlines()) == 1 and not out.exists()
+
+
 def test_open_mesh_is_repaired_with_a_warning(tmp_path, App):
     import trimesh
     box = trimesh.creation.box((300, 50, 50))

@@ -52,6 +52,23 @@ def test_an_arch_gets_less_support_than_its_fitting_pose():
     assert pose.overhang_max_deg < 5        # on its flat side: walls and top only
 
 
+def test_the_overhang_angle_decides_what_needs_support():
+    """A prism whose underside leans 45° from vertical, standing on its edge line: past a 40°
+    overhang angle (PrusaSlicer's stock) it needs support, the more the higher it is held; at
+    50° it needs none."""
+    prism = trimesh.creation.extrude_triangulation(
+        np.array([[0.0, 0.0], [100.0, 100.0], [0.0, 100.0]]), np.array([[0, 1, 2]]), 50.0)
+    prism.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))
+    tri = printpose.Triangles(prism.vertices, prism.faces)
+    up = np.eye(3)                              # as it stands: the 45° face looks down
+    leaning = printpose.evaluate(tri, up, overhang_deg=40.0)
+    assert leaning.support_mm2 == pytest.approx(100 * np.sqrt(2) * 50, rel=1e-6)
+    # its centre is held 50 mm up over 100 × 50 mm seen from below
+    assert leaning.support_mm3 == pytest.approx(50 * 100 * 50, rel=1e-6)
+    steep = printpose.evaluate(tri, up, overhang_deg=50.0)
+    assert steep.support_mm2 == 0 and steep.support_mm3 == 0
+
+
 def test_a_piece_never_lies_on_its_peg():
     """The cut face is the best face to lie on, until a peg stands on it: then another face."""
     half = trimesh.creation.box((150, 100, 100))

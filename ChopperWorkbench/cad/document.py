@@ -173,6 +173,7 @@ def build(doc, source_obj, plan, settings, avoid=(), prefer=(), layout=None, joi
         chop.BeamWidth = int(settings.beam_width)
         chop.PlaneSpacing = float(settings.plane_spacing)
         chop.TimeLimit = float(settings.time_limit or 0.0)
+        chop.OverhangAngle = float(settings.overhang_deg)
         chop.SearchStopped = plan.stopped
         for name, prop in features.Chop.WEIGHTS.items():
             setattr(chop, prop, float(settings.weights.get(name, 0.0)))
@@ -593,7 +594,8 @@ def chop_job(source, printer=(200.0, 200.0, 200.0), beam_width=_SEARCH["beam_wid
              prefer=(), connector=_JOINTS.kind, connector_radius=_JOINTS.radius,
              min_connector_radius=_JOINTS.min_radius, connector_length=_JOINTS.length,
              clearance=_JOINTS.clearance, depth_clearance=_JOINTS.depth_clearance,
-             min_wall=_JOINTS.min_wall, seed=_JOINTS.seed, labels=True, time_limit=None):
+             min_wall=_JOINTS.min_wall, seed=_JOINTS.seed, labels=True, time_limit=None,
+             overhang=_SEARCH["overhang_deg"]):
     """The ChopJob for a chop of ``source`` with the settings the task panel and the command
     line offer (their names and defaults: see `chopper chop --help`); ``weights``: {objective:
     α} over the defaults. Raises ValueError for a bad setting, ShapeError for a bad source."""
@@ -604,6 +606,7 @@ def chop_job(source, printer=(200.0, 200.0, 200.0), beam_width=_SEARCH["beam_wid
     settings = default_settings(joints, tuple(float(v) for v in printer))
     settings.beam_width, settings.plane_spacing = int(beam_width), float(plane_spacing)
     settings.time_limit = float(time_limit) if time_limit else None     # 0 or None: no limit
+    settings.overhang_deg = float(overhang)
     settings.weights = {**default_weights(connector != "none", upright is not None),
                         **(weights or {})}
     if upright is not None:

@@ -579,7 +579,8 @@ def report(chop, input_path, files, timings, extra=None, kind="document", scad=N
             "sections_without_connector": [s for s in sections if s.get("reason")],
             "labels": {"depth_mm": chop.LabelDepth.Value if chop.Labels else 0.0},
             "objective": {k: (None if v != v else v) for k, v in plan.objective.items()},
-            **({"print": printing.support_summary(poses)} if poses else {}),
+            **({"print": printing.support_summary(poses, features.Chop.overhang(chop))}
+               if poses else {}),
             "timings_s": timings,
             **(extra or {})}
 

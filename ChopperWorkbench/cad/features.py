@@ -16,7 +16,7 @@ import numpy as np
 import FreeCAD as App
 import Part
 
-from ..core import joints as core_joints
+from ..core import joints as core_joints, printpose
 from . import joints, shapes
 
 Z = App.Vector(0, 0, 1)
@@ -120,6 +120,7 @@ class Chop(Proxy):
         ("App::PropertyLength", "PrinterX", "Printer", QT_TRANSLATE_NOOP("App::Property", "Build volume, X"), 200.0, 0),
         ("App::PropertyLength", "PrinterY", "Printer", QT_TRANSLATE_NOOP("App::Property", "Build volume, Y"), 200.0, 0),
         ("App::PropertyLength", "PrinterZ", "Printer", QT_TRANSLATE_NOOP("App::Property", "Build volume, Z"), 200.0, 0),
+        ("App::PropertyAngle", "OverhangAngle", "Printer", QT_TRANSLATE_NOOP("App::Property", "Faces leaning out more than this from vertical need support: the search prefers pieces that need little, and each piece is laid on the bed where it needs least (PrusaSlicer's stock profiles support what leans past 40°)"), printpose.OVERHANG_DEG, 0),
         ("App::PropertyInteger", "BeamWidth", "Search", QT_TRANSLATE_NOOP("App::Property", "Trees kept at each step of the beam search"), 4, SEARCH_ONLY),
         ("App::PropertyLength", "PlaneSpacing", "Search", QT_TRANSLATE_NOOP("App::Property", "Distance between candidate cut offsets"), 5.0, SEARCH_ONLY),
         ("App::PropertyFloat", "TimeLimit", "Search", QT_TRANSLATE_NOOP("App::Property", "Seconds of beam search before its best tree is finished greedily and the better of it and the quick first plan is kept (0: no limit)"), 0.0, SEARCH_ONLY),
@@ -163,6 +164,11 @@ class Chop(Proxy):
     @staticmethod
     def printer(obj):
         return np.array([obj.PrinterX.Value, obj.PrinterY.Value, obj.PrinterZ.Value])
+
+    @staticmethod
+    def overhang(obj):
+        """Degrees from vertical past which a face needs support."""
+        return float(obj.OverhangAngle.Value)
 
     WEIGHTS = {"part": "WeightPart", "util": "WeightUtil", "connector": "WeightConnector",
                "fragility": "WeightFragility", "seam": "WeightSeam",

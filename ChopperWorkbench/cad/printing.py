@@ -69,11 +69,12 @@ class PrintPose:
                    if pose.tall else {})}
 
 
-def print_poses(chop, overhang_deg=printpose.OVERHANG_DEG):
+def print_poses(chop):
     """[PrintPose] of every piece (core.printpose.best_pose: never on a peg, a flat face down,
-    least support, a cut face where as good) and dowel pin (upright: its round section prints
-    without support), in export order."""
+    least support past the Chop's OverhangAngle, a cut face where as good) and dowel pin
+    (upright: its round section prints without support), in export order."""
     printer = features.Chop.printer(chop)
+    overhang_deg = features.Chop.overhang(chop)
     chosen = []
     for piece in pieces_of(chop):
         deflection = None if isinstance(piece.Proxy, features.MeshPiece) \
@@ -148,7 +149,7 @@ def write_plates(chop, folder, poses, spacing=PLATE_SPACING_MM, margin=PLATE_MAR
             "folder": os.path.basename(folder), "plates": written}
 
 
-def support_summary(poses, overhang_deg=printpose.OVERHANG_DEG):
+def support_summary(poses, overhang_deg):
     """The whole chop's support area in the chosen poses and in the plain fitting poses."""
     pieces = [p for p in poses if isinstance(p.obj.Proxy, features.Piece)]
     return {"overhang_deg": overhang_deg,

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from . import objectives, obb
+from . import objectives, obb, printpose
 
 # Seam penalties of faces the user marked (paper Fig. 11); ambient occlusion lies in [0, 1].
 AVOID_PENALTY = 10.0
@@ -39,8 +39,8 @@ class SearchSettings:
     density: float = 1.24e-9                # tonne/mm³ (PLA)
     youngs_modulus: float = 3500.0          # MPa (PLA)
     workers: int = 0                        # processes for the normals; 0 = all cores
-    overhang_deg: float = 40.0              # faces leaning out more than this from vertical
-                                            # need support (core.printpose.OVERHANG_DEG)
+    overhang_deg: float = printpose.OVERHANG_DEG    # faces leaning out more than this from
+                                                    # vertical need support
     time_limit: float = None                # s of beam search; then the best tree is finished
                                             # greedily (None: no limit)
     start_method: str = None                # "fork" or "spawn"; None: search.default_start_method

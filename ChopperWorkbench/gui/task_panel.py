@@ -17,7 +17,7 @@ import FreeCADGui
 from PySide import QtCore, QtGui
 
 from ..cad import document, features
-from ..core import obb
+from ..core import obb, printpose
 from ..core.objectives import default_weights
 from . import preferences
 from .qt import flags_int
@@ -38,7 +38,7 @@ CANCEL_WAIT_S = 0.5        # Cancel waits this long for the worker thread, then 
 # The weights the panel offers (structure goes with the up direction), and their labels.
 WEIGHTS = [("part", "Number of parts"), ("util", "Printer utilization"),
            ("connector", "Room for connectors"), ("fragility", "No thin fins"),
-           ("seam", "Hidden seams"), ("symmetry", "Symmetry")]
+           ("seam", "Hidden seams"), ("symmetry", "Symmetry"), ("support", "Little support")]
 # Rough search time (s): this × beam width × candidate offsets per normal × cuts, over the
 # cores; measured on the shelf bracket and the corpus' chair (2 cores).
 SECONDS_PER_CANDIDATE_ROW = 0.03
@@ -85,7 +85,7 @@ class ChopTaskPanel:
         """The user's preferred settings, or every setting of the Chop being edited."""
         values = preferences.defaults()
         values.update(connector_type="auto", depth_clearance=0.3, connector_length=0.0,
-                      time_limit=0.0,
+                      time_limit=0.0, overhang=printpose.OVERHANG_DEG,
                       min_wall=1.2, seed=0, labels=True, upright=None, structure=1.0,
                       weights=default_weights(), avoid=[], prefer=[], result=None)
         if previous is None:
@@ -102,7 +102,7 @@ class ChopTaskPanel:
         values.update(
             printer=printer, printer_name=named[0] if named else CUSTOM,
             beam_width=previous.BeamWidth, plane_spacing=previous.PlaneSpacing.Value,
-            time_limit=previous.TimeLimit,
+            time_limit=previous.TimeLimit, overhang=features.Chop.overhang(previous),
             connector_radius=radius, min_connector_radius=previous.MinCircumradius.Value,
             clearance=previous.Clearance.Value, depth_clearance=previous.DepthClearance.Value,
             connector_type=previous.ConnectorType.lower(),
@@ -178,6 +178,12 @@ class ChopTaskPanel:
         self._preset_chosen(self.preset.currentIndex())
         for box in self.size:
             box.valueChanged.connect(self._size_edited)
+        self.overhang = _spin(defaults["overhang"], 1.0, 89.0, 5.0, 0, "°")
+        self.overhang.setToolTip(translate(
+            "Chopper", "Faces leaning out more than this from vertical need support: the search "
+                       "prefers pieces that need little, and each piece goes on the bed where "
+                       "it needs least (PrusaSlicer's stock profiles: 40°)"))
+        grid.addRow(translate("Chopper", "Overhang angle"), self.overhang)
 
         search, grid = _group(translate("Chopper", "Search"), layout)
         self.beam = QtGui.QSpinBox()
@@ -368,6 +374,7 @@ class ChopTaskPanel:
             weights["connector"] = 0.0
         return dict(printer=self.printer(), beam_width=self.beam.value(),
                     plane_spacing=self.spacing.value(), time_limit=self.time_limit.value(),
+                    overhang=self.overhang.value(),
                     weights=weights, upright=upright,
                     avoid=list(self.avoid), prefer=list(self.prefer), connector=kind,
                     connector_radius=self.radius.value(),
