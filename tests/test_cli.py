@@ -298,6 +298,31 @@ def test_bad_input_gives_one_line_exit_2_and_no_output(make_input, printer, mess
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out")]   # no staging left
 
 
+@pytest.mark.parametrize("suffix", [".stl", ".step"])
+def test_a_piece_in_separate_bodies_is_named_never_silent(suffix, tmp_path, App):
+    """An arch 270 mm high on a 200 mm printer is cut once across its legs: the piece below is
+    two legs. The run says so in a warning line and the report counts its bodies."""
+    import Part
+    legs = [Part.makeBox(20, 60, 250, App.Vector(x, 0, 0)) for x in (0, 160)]
+    arch = legs[0].fuse([legs[1], Part.makeBox(180, 60, 20, App.Vector(0, 0, 250))])
+    arch = arch.removeSplitter()
+    path = tmp_path / f"arch{suffix}"
+    if suffix == ".step":
+        arch.exportStep(str(path))
+    else:
+        import Mesh
+        Mesh.Mesh(arch.tessellate(0.1)).write(str(path))
+    out = tmp_path / "out"
+    code, _, stderr = chopper(path, "--printer", "200x200x200", "--out", out, "--quiet")
+    assert code == 0, stderr
+    report = read_back(out, App, (200.0, 200.0, 200.0), reread=None)
+    bodies = {p["name"]: p["bodies"] for p in report["pieces"] if not p.get("pin")}
+    assert sorted(bodies.values()) == [1, 2], bodies
+    two = next(name for name, n in bodies.items() if n == 2)
+    assert f"{two} is 2 separate bodies" in stderr
+    assert any(f"{two} is 2 separate bodies" in w for w in report["warnings"])
+
+
 @pytest.mark.parametrize("angle", ["95", "0"])
 def test_an_overhang_angle_outside_0_to_90_is_refused(angle, tmp_path):
     out = tmp_path / "out"

@@ -239,6 +239,21 @@ def test_part_and_utilization_formulas():
     assert objectives.Utilization().batch(P, b)[0] == pytest.approx(0.9)
 
 
+def test_a_part_that_fits_counts_once_per_separate_body():
+    """An arch 270 mm high on a 200 mm printer: the one cut across its legs leaves the part below
+    it two separate legs, two objects to print. f_part counts three, not the paper's two."""
+    from ChopperWorkbench.core.part import lump_count
+    legs = [box((20, 60, 250), (x, 0, 125)) for x in (-80, 80)]
+    arch = union(*legs, box((180, 60, 20), (0, 0, 260)))
+    assert lump_count(arch.vertices, arch.faces) == 1
+    apart = closed(*legs)
+    assert lump_count(apart.vertices, apart.faces) == 2
+    plan = search(arch, SearchSettings(printer=PRINTER, beam_width=1, plane_spacing=5,
+                                       weights={**OFF, "part": 1.0}))
+    assert len(plan.cuts) == 1 and abs(plan.cuts[0].normal[2]) > 0.99
+    assert plan.objective["part"] == pytest.approx(3 / 2)      # Θ0 = 2
+
+
 def test_connector_ratio_of_a_square_section():
     """A 40 × 40 mm section sampled every 2 mm, with feasible sites only in its central
     10 × 10 mm: A = 1600, a = hull (8 × 8 = 64) + perimeter 32 × r + π r²."""

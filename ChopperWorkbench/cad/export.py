@@ -529,7 +529,8 @@ def report(chop, input_path, files, timings, extra=None, kind="document", scad=N
                        "print_rotation": features.Piece.print_rotation(piece).tolist(),
                        "print_extents_mm": [extents.x, extents.y, extents.z],
                        "fits": bool(piece.FitsPrinter),
-                       "valid": piece_valid(piece), "labels": list(piece.LabelNotes),
+                       "valid": piece_valid(piece), "bodies": piece_bodies(piece),
+                       "labels": list(piece.LabelNotes),
                        "label_volume_mm3": piece.LabelVolume,
                        "label_outlines": json.loads(piece.LabelOutlines or "[]"),
                        **pose_of.get(piece.Name, {})})
@@ -616,6 +617,24 @@ def piece_valid(piece):
         return bool(meshes.to_trimesh(piece.Mesh).is_watertight)
     return bool(piece.Shape.isValid() and piece.Shape.Solids
                 and all(s.isClosed() for s in piece.Shape.Solids))
+
+
+def piece_bodies(piece):
+    """How many separate bodies a piece is: its solids, or a mesh piece's lumps."""
+    if isinstance(piece.Proxy, features.MeshPiece):
+        from ..core.part import lump_count
+        from . import meshes
+        mesh = meshes.to_trimesh(piece.Mesh)
+        return lump_count(mesh.vertices, mesh.faces)
+    return len(piece.Shape.Solids)
+
+
+def separate_bodies_warnings(chop):
+    """A line for each piece the cuts leave in several separate bodies (the search counts each
+    as a part, and takes such a cut only where no cut with fewer objects to print does)."""
+    return [f"{piece.Label} is {count} separate bodies (its cuts leave them apart): print each; "
+            "they go in as one piece" for piece in pieces_of(chop)
+            for count in [piece_bodies(piece)] if count > 1]
 
 
 def freecad_version():

@@ -89,14 +89,17 @@ class Objective:
 
 
 class PartCount(Objective):
-    """f_part = (1/Θ0) Σ_P Θ(P)   (eq. 2)."""
+    """f_part = (1/Θ0) Σ_P Θ(P)   (eq. 2), where a part that fits counts once per separate body
+    it is (Part.lumps: each is an object to print). A candidate's lumps are known once it is
+    cut: before, its value is the paper's, a lower bound."""
     name = "part"
 
     def batch(self, problem, b):
         return b.leaves.theta[b.rows].sum(axis=1) / problem.theta0
 
     def tree(self, problem, tree):
-        return sum(tree.parts[i].theta for i in tree.leaves) / problem.theta0
+        return sum(p.theta + (max(p.lumps(), 1) - 1 if p.fits else 0)
+                   for p in map(tree.parts.get, tree.leaves)) / problem.theta0
 
 
 class Utilization(Objective):

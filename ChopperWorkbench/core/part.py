@@ -48,6 +48,12 @@ class Part:
         vertices, faces = state["mesh"]
         self.__dict__.update(state, mesh=trimesh.Trimesh(vertices, faces, process=False))
 
+    def lumps(self):
+        """How many separate bodies the part is (lump_count), made when first asked."""
+        if getattr(self, "_lumps", None) is None:
+            self._lumps = lump_count(self.mesh.vertices, self.mesh.faces)
+        return self._lumps
+
     def support(self, problem):
         """mm³ of support the part needs printed on a face of its box (core.printpose
         .frame_support; inf when the box fits the printer in none), made when first asked."""
@@ -125,6 +131,30 @@ class Part:
         (t, _), frame, perm, extents = best
         return cls(mesh, float(mesh.volume), t, frame, perm, extents, tuple(cell),
                    problem.face_penalty(mesh, cell) if t > 1 else None, seam_estimate, obb_frame)
+
+
+# A body whose surface is less than this fraction of the part's is round-off, not a lump to print.
+LUMP_MIN_AREA_FRACTION = 1e-6
+
+
+def lump_count(vertices, faces):
+    """How many separate bodies a closed mesh is: groups of triangles joined through shared
+    corners, each with more than LUMP_MIN_AREA_FRACTION of the surface. A cut through a chair's
+    legs leaves the part below it four lumps: four objects to print, not one."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    faces = np.asarray(faces, np.int64).reshape(-1, 3)
+    if not len(faces):
+        return 0
+    n = len(vertices)
+    graph = coo_matrix((np.ones(2 * len(faces)), (np.repeat(faces[:, 0], 2),
+                                                  faces[:, 1:].ravel())), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    corners = np.asarray(vertices, float)[faces]
+    areas = np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0],
+                                    corners[:, 2] - corners[:, 0]), axis=1)
+    per_body = np.bincount(label[faces[:, 0]], weights=areas)
+    return int(np.count_nonzero(per_body > LUMP_MIN_AREA_FRACTION * areas.sum()))
 
 
 def prepare_mesh(vertices, faces):
