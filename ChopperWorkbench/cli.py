@@ -439,7 +439,7 @@ def _chop_model(App, model, args, settings, joints, folder, say, started, load_s
         chop = document.build(doc, source, plan, settings, args.avoid_faces, args.prefer_faces,
                               layout, joints, labels=args.labels)
         _check_pieces(chop)
-        for warning in export.separate_bodies_warnings(chop):
+        for warning in document.separate_bodies_warnings(chop):
             model.warnings.append(warning)
             print(f"chopper: warning: {warning}", file=sys.stderr)
         built = time.perf_counter()

@@ -138,6 +138,20 @@ def test_export_writes_plates_and_an_assembly_sheet(doc, tmp_path):
         placed += plate["pieces"]
     pins = [c.Label for c in document.connectors_of(chop) if c.Type == "Dowel"]
     assert pins and sorted(placed) == sorted([p.Label for p in document.pieces_of(chop)] + pins)
+    # the print list: each object once, on its plate, as high as its pose, its volume
+    import csv
+    with open(folder / report["print_list"], newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["object"] for r in rows] == [n for p in report["plates"]["plates"]
+                                           for n in p["pieces"]]
+    entry = {p["name"]: p for p in report["pieces"]}
+    plate_of = {n: p["plate"] for p in report["plates"]["plates"] for n in p["pieces"]}
+    for row in rows:
+        assert int(row["plate"]) == plate_of[row["object"]]
+        pose = entry[row["object"]]["print_pose"]
+        assert float(row["height_mm"]) == pytest.approx(pose["extents_mm"][2], abs=0.06)
+        assert float(row["volume_cm3"]) == pytest.approx(
+            entry[row["object"]]["volume_mm3"] / 1000, abs=0.006)
     # every piece has a print pose in the report, and the support of the plain pose beside it
     for piece in report["pieces"]:
         pose = piece["print_pose"]

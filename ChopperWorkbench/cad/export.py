@@ -20,7 +20,7 @@ import Part
 
 from ..core import joints as core_joints
 from . import features, printing, shapes
-from .document import connectors_of, pieces_of, planes_of, sections_of
+from .document import connectors_of, piece_bodies, pieces_of, planes_of, sections_of
 
 REPORT_SCHEMA = "chopper-report/1"
 
@@ -617,24 +617,6 @@ def piece_valid(piece):
         return bool(meshes.to_trimesh(piece.Mesh).is_watertight)
     return bool(piece.Shape.isValid() and piece.Shape.Solids
                 and all(s.isClosed() for s in piece.Shape.Solids))
-
-
-def piece_bodies(piece):
-    """How many separate bodies a piece is: its solids, or a mesh piece's lumps."""
-    if isinstance(piece.Proxy, features.MeshPiece):
-        from ..core.part import lump_count
-        from . import meshes
-        mesh = meshes.to_trimesh(piece.Mesh)
-        return lump_count(mesh.vertices, mesh.faces)
-    return len(piece.Shape.Solids)
-
-
-def separate_bodies_warnings(chop):
-    """A line for each piece the cuts leave in several separate bodies (the search counts each
-    as a part, and takes such a cut only where no cut with fewer objects to print does)."""
-    return [f"{piece.Label} is {count} separate bodies (its cuts leave them apart): print each; "
-            "they go in as one piece" for piece in pieces_of(chop)
-            for count in [piece_bodies(piece)] if count > 1]
 
 
 def freecad_version():

@@ -236,8 +236,43 @@ def write_assembly_sheet(chop, folder, poses, title):
     return {"svg": svg, "html": html, "steps": steps}
 
 
+FILAMENT_MM = 1.75      # filament diameter for the print list's solid length
+
+
+def write_print_list(chop, folder, poses, plates):
+    """print_list.csv in ``folder``: a row per piece and pin in plate order — plate, number on
+    the assembly sheet, what lies on the bed, height and footprint in the pose, volume, the
+    filament it would take solid (a slicer's sparse infill takes less) and the support volume
+    the pose needs (core.printpose.support_volume). Returns the file's name."""
+    import csv
+    pose_of = {p.obj.Label: p for p in poses}
+    numbers = piece_numbers(chop)
+    section = np.pi * FILAMENT_MM ** 2 / 4
+    name = "print_list.csv"
+    with open(os.path.join(folder, name), "w", newline="", encoding="utf-8") as f:
+        out = csv.writer(f)
+        out.writerow(["plate", "object", "number", "on the bed", "height_mm", "footprint_mm",
+                      "volume_cm3", "solid_filament_m", "support_volume_cm3"])
+        for plate in plates["plates"]:
+            for label in plate["pieces"]:
+                chosen = pose_of[label]
+                pose = chosen.pose
+                volume = (abs(chosen.obj.Mesh.Volume)
+                          if isinstance(chosen.obj.Proxy, features.MeshPiece)
+                          else chosen.obj.Shape.Volume)
+                bed = chosen.cut_label or chosen.bed_face or ("a flat face" if pose.flat
+                                                              else "an edge or a point")
+                out.writerow([plate["plate"], label, numbers.get(label, ""), bed,
+                              f"{pose.extents[2]:.1f}",
+                              f"{pose.extents[0]:.1f} x {pose.extents[1]:.1f}",
+                              f"{volume / 1000:.2f}", f"{volume / section / 1000:.2f}",
+                              f"{pose.support_mm3 / 1000:.2f}"])
+    return name
+
+
 def write_print_ready(chop, folder, poses, title):
-    """The plates (folder/plates) and the assembly sheet of a chop whose pieces are in
-    ``poses``; returns the report's "plates" and "assembly" entries."""
-    return {"plates": write_plates(chop, os.path.join(folder, "plates"), poses),
+    """The plates (folder/plates), the print list and the assembly sheet of a chop whose pieces
+    are in ``poses``; returns the report's "plates", "print_list" and "assembly" entries."""
+    plates = write_plates(chop, os.path.join(folder, "plates"), poses)
+    return {"plates": plates, "print_list": write_print_list(chop, folder, poses, plates),
             "assembly": write_assembly_sheet(chop, folder, poses, title)}

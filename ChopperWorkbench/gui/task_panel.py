@@ -540,6 +540,8 @@ class ChopTaskPanel:
         self.doc.commitTransaction()
         self.undo_mark = self.doc.UndoCount
         seconds = self.job_seconds()
+        for warning in document.separate_bodies_warnings(self.chop):
+            FreeCAD.Console.PrintWarning(f"Chopper: {warning}\n")
         FreeCAD.Console.PrintMessage(
             "Chopper: search {0:.1f} s{1}; objective {2}\n".format(
                 self.job.stages["search"], document.search_note(self.job.plan),
