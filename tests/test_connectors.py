@@ -354,6 +354,18 @@ def test_keys_of_two_cuts_together_do_not_push_a_piece_past_the_printer():
     assert "too big for the printer" in lost.reason
 
 
+def test_a_section_both_pieces_lie_on_takes_dowels():
+    """A ball cut at its equator: each half's only flat face is its cut, so a peg on either
+    leaves that half nothing to lie on. The section takes dowels: both lie on their cuts."""
+    ball = trimesh.creation.icosphere(subdivisions=4, radius=90)
+    plan = Plan([Cut(0, (0.0, 0.0, 1.0), 0.0, 1, 2)], [1, 2],
+                print_frames={1: np.eye(3), 2: np.eye(3)})
+    placed = connectors.layout(prepare_mesh(ball.vertices, ball.faces), plan,
+                               ConnectorSettings(), printer=np.array([200.0, 200.0, 200.0]))
+    assert placed.connectors and all(j.kind == "dowel" for j in placed.connectors)
+    assert not placed.missing()
+
+
 def test_pegs_turn_round_when_they_leave_a_piece_nothing_to_lie_on():
     """A dome cut at z = 50: the cap's only flat face is its cut face. Pegs standing out of it
     leave the cap nothing to print on (a peg on the bed face cannot print); turned round, the
@@ -373,11 +385,12 @@ def test_pegs_turn_round_when_they_leave_a_piece_nothing_to_lie_on():
     pieces = meshcut.cut_pieces(mesh, plan)
     boxes = connectors._leaf_boxes(pieces, plan)
     on_cap = [replace(j, male=2, female=1, axis=-j.axis) for j in placed.connectors]
-    assert not connectors._stands(plan, 2, pieces[2], on_cap, printer)
-    turned = connectors._room_to_stand(plan, on_cap, [True] * len(on_cap), pieces, boxes,
-                                       printer, settings)
+    downs = connectors._print_downs(plan, pieces, printer)
+    assert downs[2][2] < -0.99 and connectors._on_the_bed(on_cap, downs)  # the cap on its cut
+    components = connectors.cross_sections(mesh, plan)
+    turned = connectors._pegs_off_the_bed(plan, on_cap, [True] * len(on_cap), pieces,
+                                          components, boxes, printer, settings)
     assert all(j.male == 1 and j.axis[2] > 0 for j in turned)
-    assert connectors._stands(plan, 2, pieces[2], turned, printer)
     ring = printpose.best_pose(pieces[1].vertices, pieces[1].faces, printer,
                                [j.axis for j in turned])
     assert ring.flat and not ring.on_peg and ring.down[2] < -0.99    # on its base, pegs up

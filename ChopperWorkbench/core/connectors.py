@@ -258,9 +258,10 @@ def layout(mesh, plan, settings, printer=None, field=None, margin=0.0):
     if boxes is not None:
         connectors = _fit_pegs(plan, connectors, dowel_room, components, boxes, printer,
                                settings)
+        connectors = _pegs_off_the_bed(plan, connectors, dowel_room, leaf_meshes, components,
+                                       boxes, printer, settings,
+                                       (positions, both_sides, owner))
         connectors = _without_interference(connectors, settings)
-        connectors = _room_to_stand(plan, connectors, dowel_room, leaf_meshes, boxes, printer,
-                                    settings, (positions, both_sides, owner))
     def unblock(connectors):
         connectors = _unblocked(plan, components, connectors, settings,
                                 lambda c, below: _sites(plan, c, settings, field, levels, margin,
@@ -665,39 +666,72 @@ def _fit_pegs(plan, connectors, dowel_room, components, boxes, printer, settings
                                 "printer, and a dowel's holes have no room")
 
 
-def _stands(plan, leaf, piece, connectors, printer):
-    """Whether the piece (its mesh) has a flat face to lie on with none of its pegs or keys
-    pointing at the bed (core.printpose): a peg on the bed face cannot print."""
-    from . import printpose
-    pegs = [j.axis for j in connectors if j.kind in STANDING and j.male == leaf]
-    if not pegs:
-        return True
-    cuts = []
+def _cut_faces(plan, leaf):
+    """[(outward normal (3,), offset)] of the leaf's cut faces."""
+    faces = []
     for k, side in plan.path(leaf):
         sign = 1.0 if side == BELOW else -1.0       # below keeps n·x ≤ d: out of it is +n
-        normal = _normal(plan, k)
-        cuts.append((sign * normal, sign * plan.cuts[k].offset))
-    pose = printpose.best_pose(piece.vertices, piece.faces, printer, pegs, cuts)
-    return pose.flat and not pose.on_peg
+        faces.append((sign * _normal(plan, k), sign * plan.cuts[k].offset))
+    return faces
 
 
-def _room_to_stand(plan, connectors, dowel_room, pieces, boxes, printer, settings, sites=None):
-    """Pegs pointing out of every face a piece could lie on leave it nothing to print on: for
-    such a piece, turn the pegs of one of its components round (the peg on the other piece,
-    the socket here). A connector whose site has no room for a socket on this side moves to the
-    nearest of the component's sites that has (``sites``: positions (s, 3), room on both sides
-    (s,) and component (s,) of every site) and meets no other connector. Done where the other
-    piece still has a face to lie on and fits the printer with its pegs, and no new pair of
-    connectors meets. Returns the connectors."""
+def _print_downs(plan, pieces, printer):
+    """{leaf: the direction into the bed of the pose its piece prints best in without pegs}
+    (core.printpose.best_pose: not tall, a flat face down, the least support, a cut face)."""
+    from . import printpose
+    return {leaf: printpose.best_pose(pieces[leaf].vertices, pieces[leaf].faces, printer,
+                                      cuts=_cut_faces(plan, leaf)).down
+            for leaf in plan.leaves}
+
+
+def _on_the_bed(joints, downs):
+    """Whether a peg or key of ``joints`` points into the bed of its piece's pose (``downs``):
+    it cannot print there, and the piece would print in a worse pose."""
+    from .printpose import PEG_DOWN_DEG
+    limit = math.sin(math.radians(PEG_DOWN_DEG))
+    return any(j.kind in STANDING and float(j.axis @ downs[j.male]) > limit for j in joints)
+
+
+# A way to join a section must print this much better (support volume, × and + mm³) to be taken
+# over the one placed, and pins over turned pegs: a near tie keeps what is simpler.
+BETTER_FRACTION, BETTER_MM3 = 0.05, 1000.0
+
+
+def _print_cost(plan, leaf, piece, joints, printer):
+    """How badly the piece prints with its pegs and keys among ``joints``: its best pose's
+    support volume (mm³), far more when it stands on a peg, is tall or has no flat face down."""
+    from . import printpose
+    pegs = [j.axis for j in joints if j.kind in STANDING and j.male == leaf]
+    pose = printpose.best_pose(piece.vertices, piece.faces, printer, pegs,
+                               _cut_faces(plan, leaf))
+    return (1e18 * (pose.on_peg or not pose.fits) + 1e15 * pose.tall + 1e12 * (not pose.flat)
+            + pose.support_mm3)
+
+
+def _pegs_off_the_bed(plan, connectors, dowel_room, pieces, components, boxes, printer,
+                      settings, sites=None):
+    """Pegs pointing into the bed of the pose their piece prints best in without them
+    (``_print_downs``) push it into a worse pose, or leave it nothing to lie on (a dome's cap,
+    whose only flat face is its cut). For each section with such pegs, of the pegs as placed,
+    turned round (the peg on the other piece, the socket here) and dowels (a pin sticks out of
+    neither; where every site has room for a hole on both sides), the one with which the two
+    pieces print best (``_print_cost``) is kept. Turned round, a connector whose site has no
+    room for a socket on this side moves to the nearest of the section's sites that has
+    (``sites``: positions (s, 3), room on both sides (s,) and component (s,) of every site);
+    the other piece must still fit the printer and no new pair of connectors meet. Returns the
+    connectors."""
     from dataclasses import replace
     room = {id(j): r for j, r in zip(connectors, dowel_room)}
+    downs = _print_downs(plan, pieces, printer)
 
-    def turned_round(own, others):
-        """The component's connectors turned round, moved where they must; None if one cannot."""
+    def remade(own, others, make):
+        """The component's connectors as ``make(joint)`` makes them (turned round, or pins),
+        each whose site has no room for a hole on both sides moved to the nearest that has and
+        meets no other; None if one cannot be."""
         out = []
         for j in own:
             if room.get(id(j)):
-                out.append(replace(j, male=j.female, female=j.male, axis=-j.axis))
+                out.append(make(j))
                 continue
             if sites is None:
                 return None
@@ -706,13 +740,13 @@ def _room_to_stand(plan, connectors, dowel_room, pieces, boxes, printer, setting
             if not len(free):
                 return None
             free = free[np.argsort(np.linalg.norm(positions[free] - j.position, axis=1))]
-            axes = np.tile(-j.axis, (len(free), 1))
-            clear = _clear_sites(positions[free], axes, _Sized(j.scale, j.kind),
+            new = make(j)
+            axes = np.tile(new.axis, (len(free), 1))
+            clear = _clear_sites(positions[free], axes, _Sized(new.scale, new.kind),
                                  others + out, settings)
             if not clear.any():
                 return None
-            out.append(replace(j, position=positions[free[np.argmax(clear)]], male=j.female,
-                               female=j.male, axis=-j.axis))
+            out.append(replace(new, position=positions[free[np.argmax(clear)]]))
         return out
 
     def meets(joints):
@@ -724,29 +758,43 @@ def _room_to_stand(plan, connectors, dowel_room, pieces, boxes, printer, setting
         return len(interfering_pairs(np.array([j.position for j in joints]),
                                      np.array([j.axis for j in joints]), reach, envelope))
 
-    for leaf in plan.leaves:
-        if _stands(plan, leaf, pieces[leaf], connectors, printer):
+    for k in sorted({j.component for j in connectors}):
+        own = [j for j in connectors if j.component == k]
+        if not _on_the_bed(own, downs) or not all(j.kind == "pentagon" for j in own) \
+                or len({j.male for j in own}) != 1:
             continue
-        for k in sorted({j.component for j in connectors if j.male == leaf}):
-            own = [j for j in connectors if j.component == k]
-            if not all(j.kind == "pentagon" and j.male == leaf for j in own):
+        male, female = own[0].male, own[0].female
+        others = [j for j in connectors if j.component != k]
+
+        def cost(joints):
+            return sum(_print_cost(plan, leaf, pieces[leaf], joints, printer)
+                       for leaf in (male, female))
+
+        normal = _normal(plan, components[k].cut)
+        makers = {"turned": lambda j: replace(j, male=j.female, female=j.male, axis=-j.axis),
+                  "dowel": lambda j: replace(j, kind="dowel", axis=normal,
+                                             male=components[k].below,
+                                             female=components[k].above)}
+        options = [(cost(connectors), connectors, None, own)]
+        for name, make in makers.items():
+            new = remade(own, others, make)
+            if new is None:
                 continue
-            others = [j for j in connectors if j.component != k]
-            round_ = turned_round(own, others)
-            if round_ is None:
-                continue
-            other = own[0].female
-            turned = {id(j): t for j, t in zip(own, round_)}
-            flipped = [turned.get(id(j), j) for j in connectors]
-            pegs = [j for j in flipped if j.kind in STANDING and j.male == other]
-            if (_grown_theta(boxes[other], pegs, settings, printer) <= 1
-                    and meets(flipped) <= meets(connectors)
-                    and _stands(plan, leaf, pieces[leaf], flipped, printer)
-                    and _stands(plan, other, pieces[other], flipped, printer)):
-                for j in own:
-                    room[id(turned[id(j)])] = True
-                connectors = flipped
-                break
+            mapping = {id(j): n for j, n in zip(own, new)}
+            joints = [mapping.get(id(j), j) for j in connectors]
+            pegs = [j for j in joints if j.kind in STANDING and j.male == female]
+            if ((not pegs or _grown_theta(boxes[female], pegs, settings, printer) <= 1)
+                    and meets(joints) <= meets(connectors)):
+                options.append((cost(joints), joints, name, new))
+        best = options[0]
+        for option in options[1:]:
+            if option[0] < best[0] * (1 - BETTER_FRACTION) - BETTER_MM3:
+                best = option
+        connectors = best[1]
+        for j in best[3]:
+            room[id(j)] = True
+        if best[2] == "dowel":
+            components[k].kind = "dowel"
     return connectors
 
 
