@@ -15,7 +15,7 @@ shift
 repo=$(cd "$(dirname "$0")/.." && pwd)
 root=${CHOPPER_ROOT:-/var/tmp/chopper-$suite_name-root}
 mirror=${CHOPPER_MIRROR:-http://deb.debian.org/debian}
-packages="freecad-python3 freecad xvfb xauth fonts-dejavu-core python3-venv python3-pip python3-dev make git"
+packages="freecad-python3 freecad xvfb xauth fonts-dejavu-core python3-venv python3-pip python3-dev make git prusa-slicer"
 case $suite_name in
   trixie) label="FreeCAD 1.0 lane"; packages="$packages openscad"; display=199 ;;
   # forky: Debian 12's debootstrap has no script of its own for it (sid's serves), forky has
