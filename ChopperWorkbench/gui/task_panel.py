@@ -271,7 +271,9 @@ class ChopTaskPanel:
             box = self.weights[name] = _spin(defaults["weights"][name], 0.0, 100.0, 0.05, 2, "")
             grid.addRow(translate("Chopper", label), box)
         weights.setToolTip(translate("Chopper", "α of each objective of the search (0 switches "
-                                                "it off); the defaults are the paper's"))
+                                                "it off); the defaults are the paper's, and 2 for "
+                                                "ours, Little support (20: no support wherever a "
+                                                "few more cuts allow)"))
 
         labels, grid = _group(translate("Chopper", "Labels"), layout)
         self.labels = QtGui.QCheckBox(translate("Chopper", "Number the pieces"))
