@@ -49,7 +49,7 @@ def test_print_pose_lays_every_piece_and_pin_on_the_printer(doc, tmp_path):
     assert any(isinstance(o.Proxy, features.Connector) for o, _ in objs)      # pins too
     assert sorted(os.path.basename(p) for p in paths) == sorted(
         [f"{stem}.{ext}" for _, stem in objs for ext in ("step", "3mf")]
-        + ["report.json", "assembly.svg", "assembly.html", "plates"])
+        + ["report.json", "assembly.svg", "assembly.html", "plates", "print_list.csv"])
     assert sorted(os.listdir(folder)) == sorted(os.path.basename(p) for p in paths)
     report = json.loads((folder / "report.json").read_text())
     pose_of = {p["name"]: p["print_pose"] for p in report["pieces"]}

@@ -263,8 +263,8 @@ def test_export_writes_both_poses(gui):
         names = result["export"][pose]
         assert "report.json" in names
         assert {f"{s}.{ext}" for s in stems for ext in formats} <= set(names)
-        # and report.json, the assembly sheet (svg, html) and the plates folder
-        assert len(names) == (3 + len(result["pins"])) * 2 + 4
+        # and report.json, the assembly sheet (svg, html), the plates folder and the print list
+        assert len(names) == (3 + len(result["pins"])) * 2 + 5
         assert {"assembly.svg", "assembly.html", "plates"} <= set(names)
         assert sorted(os.listdir(files / pose)) == names
         assert json.loads((files / pose / "report.json").read_text())["pose"] == pose

@@ -123,7 +123,8 @@ def test_a_hull_goes_the_mesh_path_and_says_so(tmp_path, App):
     report = read_back(out, App, (200.0, 200.0, 200.0), reread=False)   # not rendered again
     assert report["input"]["kind"] == "scad-mesh"
     assert report["input"]["scad"]["mesh_because"] == "it uses hull()"
-    assert len(report["pieces"]) >= 2 and all(p["3mf"] and not p["step"] for p in report["pieces"])
+    pieces = [p for p in report["pieces"] if not p.get("pin")]   # a dowel pin is a B-rep
+    assert len(pieces) >= 2 and all(p["3mf"] and not p["step"] for p in pieces)
 
 
 def test_a_define_chops_a_variant_and_chop_scad_keeps_it(tmp_path, App):
