@@ -20,10 +20,8 @@ PEG_DOWN_DEG = 15.0
 HULL_DIRECTIONS = 32    # the largest convex-hull facets tried as the face on the bed
 # Support volumes (support_volume: what the slicer fills) within SUPPORT_TIE_MM3 or
 # SUPPORT_TIE_FRACTION of the piece's box (round-off), or within SUPPORT_CLOSE of the least,
-# count as equal: then a cut face on the bed, a larger face on the bed win. A flat face on the bed
-# is worth up to FLAT_WORTH as much support again as the least (it holds the piece to the bed;
-# a piece balanced on an edge may need little support and print badly).
-SUPPORT_TIE_MM3, SUPPORT_TIE_FRACTION, SUPPORT_CLOSE, FLAT_WORTH = 100.0, 1e-4, 0.1, 1.0
+# count as equal: then a cut face on the bed, a larger face on the bed win.
+SUPPORT_TIE_MM3, SUPPORT_TIE_FRACTION, SUPPORT_CLOSE = 100.0, 1e-4, 0.1
 TALL_RATIO = 3.0        # a pose higher than this × its base's short side is avoided
 FLAT_FRACTION = 0.002   # a bed contact below this fraction of the piece's area is not a flat face
 
@@ -187,10 +185,11 @@ def best_pose(vertices, faces, printer, pegs=(), cuts=(), rotations=(), measure=
     axes: the pose the search fitted it in) with its in-plane turn and that turn swapped, and the
     ``rotations`` themselves. Of those that fit (``measure(rotation)``: the real extents, checked
     for the chosen one only; default the triangles'), prefer in order: not standing on a peg,
-    not tall, a flat face on the bed (unless it needs more than FLAT_WORTH as much support
-    again as the least), the least support volume (ties: SUPPORT_TIE_MM3, SUPPORT_TIE_FRACTION,
-    SUPPORT_CLOSE), a cut face on the bed, the larger face on the bed. When nothing fits (cannot happen for a piece the chop made) the
-    least oversize pose is returned, fits False."""
+    a flat face on the bed (a piece balanced on an edge does not slice without supports), not
+    tall, the least support volume (ties: SUPPORT_TIE_MM3, SUPPORT_TIE_FRACTION,
+    SUPPORT_CLOSE), a cut face on the bed, the larger face on the bed. When nothing fits
+    (cannot happen for a piece the chop made) the least oversize pose is returned, fits
+    False."""
     tri = Triangles(vertices, faces)
     printer = np.asarray(printer, float)
     turns = [np.asarray(r, float) for r in rotations]
@@ -201,13 +200,9 @@ def best_pose(vertices, faces, printer, pegs=(), cuts=(), rotations=(), measure=
     fitting = [p for p in poses if p.fits]
     box = float(np.prod(np.ptp(tri.vertices, axis=0))) if len(tri.vertices) else 0.0
     while fitting:
-        first = min(fitting, key=lambda p: (p.on_peg, p.tall, p.support_mm3))
+        rank = min((p.on_peg, not p.flat, p.tall) for p in fitting)
+        pool = [p for p in fitting if (p.on_peg, not p.flat, p.tall) == rank]
         tie = max(SUPPORT_TIE_MM3, SUPPORT_TIE_FRACTION * box)
-        pool = [p for p in fitting if (p.on_peg, p.tall) == (first.on_peg, first.tall)]
-        flat = [p for p in pool if p.flat]
-        if flat and min(p.support_mm3 for p in flat) <= first.support_mm3 + max(
-                tie, FLAT_WORTH * first.support_mm3):
-            pool = flat
         least = min(p.support_mm3 for p in pool)
         near = [p for p in pool if p.support_mm3 <= least + max(tie, SUPPORT_CLOSE * least)]
         choice = min(near, key=lambda p: (p.cut is None, -p.contact_mm2, p.support_mm3))
