@@ -30,16 +30,24 @@ def available():
         return "prusa-slicer is not installed (apt-get install prusa-slicer)"
     if not os.path.isfile(VENDOR_BUNDLE):
         return f"PrusaSlicer's vendor profiles are not at {VENDOR_BUNDLE}"
+    missing = [name for name in PRESETS if name not in _bundle(VENDOR_BUNDLE)]
+    if missing:
+        return f"{VENDOR_BUNDLE} has no {', '.join(missing)} (another PrusaSlicer release)"
     return None
+
+
+def _bundle(path):
+    ini = configparser.RawConfigParser(strict=False, interpolation=None)
+    ini.optionxform = str
+    with open(path, encoding="utf-8") as f:
+        ini.read_file(f)
+    return ini
 
 
 def profile(printer_mm, bundle=VENDOR_BUNDLE):
     """{setting: value} of the stock PLA profile (PRESETS, flattened) on a printer of
     ``printer_mm`` (x, y, z)."""
-    ini = configparser.RawConfigParser(strict=False, interpolation=None)
-    ini.optionxform = str
-    with open(bundle, encoding="utf-8") as f:
-        ini.read_file(f)
+    ini = _bundle(bundle)
 
     def flat(name):
         section = dict(ini[name])
