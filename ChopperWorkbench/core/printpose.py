@@ -113,7 +113,8 @@ def evaluate(tri, rotation, pegs=(), cuts=(), overhang_deg=OVERHANG_DEG, extents
     short = float(np.ptp(base, axis=0).min()) if len(base) else 0.0
     return Pose(rotation, down, contact, cut, float(tri.areas[steep].sum()), overhang, extents,
                 fits, on_peg, contact >= FLAT_FRACTION * tri.total_area,
-                support_volume(tri, down, overhang_deg), extents[2] > TALL_RATIO * short, on_bed)
+                _held_volume(tri, heights, lowest, facing, overhang_deg),
+                extents[2] > TALL_RATIO * short, on_bed)
 
 
 def support_volume(tri, down, overhang_deg=OVERHANG_DEG):
@@ -124,8 +125,13 @@ def support_volume(tri, down, overhang_deg=OVERHANG_DEG):
     ten times the filament of one at 10 mm."""
     down = np.asarray(down, float)
     heights = tri.vertices @ down
-    lowest = heights.max() if len(heights) else 0.0
-    facing = tri.normals @ down
+    return _held_volume(tri, heights, heights.max() if len(heights) else 0.0,
+                        tri.normals @ down, overhang_deg)
+
+
+def _held_volume(tri, heights, lowest, facing, overhang_deg):
+    """support_volume from the pose's vertex heights along down, the lowest of them and each
+    face's normal · down."""
     steep = facing > np.sin(np.radians(overhang_deg))
     above = lowest - heights[tri.faces].mean(axis=1)
     held = steep & (above > tri.bed_tolerance)
