@@ -230,9 +230,12 @@ class Piece(Proxy):
                tuple(Connector.key(c, obj) for c in obj.Connectors))
         joined = memo.setdefault("joined", OrderedDict())
         if key not in joined:
-            shape, issues = Connector.apply(raw, obj, obj.Connectors, fuzz, onto=labelled)
+            shape, issues, added = Connector.apply(raw, obj, obj.Connectors, fuzz, onto=labelled)
+            if memo.get("measured", (None,))[0] is not labelled:
+                memo["measured"] = (labelled, {})
             joined[key] = (labelled, shape, issues, shapes.print_pose(
-                shape, Chop.printer(obj.Chop), self.known_frames(obj)))
+                labelled, Chop.printer(obj.Chop), self.known_frames(obj), added,
+                memo=memo["measured"][1]))
             while len(joined) > JOINED_KEPT:
                 joined.popitem(last=False)
         joined.move_to_end(key)
@@ -364,8 +367,8 @@ class Connector(Proxy):
         """The piece's shape (``onto``, default ``raw``: the piece as cut, perhaps labelled
         since) with its pegs fused and its sockets or holes cut, and the problems found on the
         B-rep ``raw``: a socket (or hole) without MinWall of this piece's material around it,
-        or a peg whose footprint is not on this piece's face. ``fuzz``: the Chop's BooleanFuzz
-        (0: exact booleans)."""
+        or a peg whose footprint is not on this piece's face; and the solids fused on (pegs,
+        keys). ``fuzz``: the Chop's BooleanFuzz (0: exact booleans)."""
         fuzzy = (fuzz,) if fuzz else ()
         fuse, cut, checks = [], [], []
         tools = Connector.tools(piece, connectors)
@@ -385,7 +388,7 @@ class Connector(Proxy):
         if fuse or cut:
             solids = shape.Solids
             shape = solids[0] if len(solids) == 1 else Part.makeCompound(solids)
-        return shape, issues
+        return shape, issues, fuse
 
     @staticmethod
     def volume_change(obj):

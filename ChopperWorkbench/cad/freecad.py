@@ -97,7 +97,8 @@ def ensure_freecad():
                 break
     try:
         import FreeCAD
-        _add_modules(FreeCAD)
+        if hasattr(FreeCAD, "__file__"):    # not in FreeCAD's own interpreter (GUI, freecadcmd),
+            _add_modules(FreeCAD)           # which has put its modules on the path itself
         import Part  # noqa: F401  (loads OCC; fails early if the install is broken)
     except ImportError as error:
         raise FreeCADMissing(

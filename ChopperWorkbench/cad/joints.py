@@ -1,6 +1,8 @@
 """Connector solids as OCC shapes, from the dimensions of core.joints (connector frame: the cut
 plane is z = 0, the axis +z, a pentagon's corner on +x, a key along x)."""
 
+import functools
+
 import FreeCAD as App
 import Part
 
@@ -14,7 +16,13 @@ def polygon(prism, z, inset=0.0):
 
 
 def solid(prism):
-    """The OCC solid of a core.joints.Prism."""
+    """The OCC solid of a core.joints.Prism (the caller's own copy: a connector edit places the
+    same few prisms on every piece again, and a copy costs a sixth of a loft)."""
+    return _made(prism).copy()
+
+
+@functools.lru_cache(maxsize=256)
+def _made(prism):
     if prism.sides == 0:
         return _cylinder(prism)
     c = prism.chamfer

@@ -476,13 +476,35 @@ def to_matrix(rotation, translation=(0.0, 0.0, 0.0)):
     return App.Matrix(*r[0], t[0], *r[1], t[1], *r[2], t[2], 0.0, 0.0, 0.0, 1.0)
 
 
-def print_pose(shape, printer, known_frames=()):
-    """How the piece goes on the printer's bed (see core.obb.print_pose): frames are chosen on
-    its tessellation, extents measured on the B-rep."""
-    vertices, _ = tessellate(shape, search_deflection(shape))
+def print_pose(shape, printer, known_frames=(), added=(), memo=None):
+    """How the piece ``shape`` with the solids ``added`` fused on (its pegs and keys) goes on the
+    printer's bed (see core.obb.print_pose): frames are chosen on the tessellation, extents
+    measured on the B-rep. The added solids are measured on their own: what a later boolean
+    takes out (a socket) only lowers the extents, so these bound the joined piece's (and equal
+    them but where a socket breaks through an extreme face). ``memo``: a dict kept with this
+    very ``shape``, where its tessellation and its boxes wait for the next connector edit
+    (a 25-piece chair spent 2.2 s of a 5.8 s clearance edit remeasuring unchanged pieces)."""
+    memo = {} if memo is None else memo
+    if "vertices" not in memo:
+        deflection = search_deflection(shape)
+        memo["vertices"] = tessellate(shape, deflection)[0]
+        memo["deflection"] = deflection
+    added_points = [np.array([v.Point for v in solid.Vertexes], float).reshape(-1, 3)
+                    for solid in added]
+    vertices = np.vstack([memo["vertices"], *added_points])
+    boxes = memo.setdefault("boxes", {})
 
     def extents(rotation):
-        low, high = rotated_box(shape, rotation)
+        key = np.asarray(rotation, float).tobytes()
+        if key not in boxes:
+            boxes[key] = rotated_box(shape, rotation, memo["deflection"])
+        low, high = boxes[key]
+        for solid in added:
+            turned = solid.copy()
+            turned.transformShape(to_matrix(rotation))
+            box = turned.optimalBoundingBox()
+            low = np.minimum(low, [box.XMin, box.YMin, box.ZMin])
+            high = np.maximum(high, [box.XMax, box.YMax, box.ZMax])
         return high - low
 
     return obb.print_pose(vertices, printer, known_frames, measure=extents)
