@@ -16,12 +16,13 @@ import sys
 import tempfile
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from bench.run import ROOT, corpus_cases, measured_commit, run_case, solid_reports  # noqa: E402
+from bench.run import CORPUS, ROOT, corpus_cases, measured_commit, run_case, solid_reports  # noqa: E402
 from tools import verify  # noqa: E402
 
 def run(case, timeout, workdir):
     """The row of one case, run with its --scale and --printer only."""
     row = run_case(case, [], timeout, workdir)
+    row["estimate_s"] = search_estimate(case)
     out = row.pop("out")
     reports = solid_reports(out)
     if reports:     # exit 0, or exit 2 with pieces glued where no connector fits
@@ -33,6 +34,44 @@ def run(case, timeout, workdir):
                    **print_ready(reports))
     row["verdict"] = verdict(case, row)
     return row
+
+
+def search_estimate(case):
+    """The search time the Chop panel states for the case at default settings before OK
+    (core.estimate, from the model's points and volume), or None when it cannot be read."""
+    from ChopperWorkbench.cad import inputs, shapes
+    from ChopperWorkbench.core.estimate import ModelSize
+    from ChopperWorkbench.core.search import SearchSettings
+    try:
+        model = inputs.load(os.path.join(CORPUS, case["file"]), case["scale"])
+    except Exception:       # a case the CLI refuses: it has no search to compare with
+        return None
+    size = (shapes.model_size(model.shape) if model.mesh is None else
+            ModelSize(model.mesh.vertices, model.mesh.volume, len(model.mesh.faces)))
+    defaults = SearchSettings(printer=tuple(case["printer_mm"]))
+    return size.search_seconds(tuple(case["printer_mm"]), defaults.beam_width,
+                               defaults.plane_spacing)
+
+
+def estimate_summary(rows):
+    """One line: on how many chopped cases the estimate was within 2× of the search."""
+    pairs = [(r["estimate_s"], r["search"]) for r in rows
+             if r.get("estimate_s") and r.get("search")]
+    if not pairs:
+        return ""
+    ratios = [e / s for e, s in pairs]
+    within = sum(0.5 <= q <= 2.0 for q in ratios)
+    return (f"The Chop panel's search estimate (stated before OK) against the search's own "
+            f"seconds: within 2× on {within} of {len(pairs)} cases; estimate / search from "
+            f"{min(ratios):.2f} to {max(ratios):.2f}, median {sorted(ratios)[len(ratios) // 2]:.2f}.\n\n")
+
+
+def search_cell(row):
+    """'search s (estimate s)', or – without a search."""
+    if not row.get("search"):
+        return "–"
+    estimate = row.get("estimate_s")
+    return f"{row['search']:.1f}" + (f" ({estimate:.0f})" if estimate else "")
 
 
 def print_ready(reports):
@@ -77,10 +116,12 @@ def write(rows, folder, commit):
         f.write(f"Measured at commit {commit} by `make corpus`.\n\n")
         f.write("Support: the area (cm²) of faces steeper than 45° from vertical facing down, in "
                 "the print poses chosen / in the plain fitting poses of the same pieces. "
-                "Labels: debossed / skipped (no room).\n\n")
+                "Labels: debossed / skipped (no room). Search s: the search's own seconds "
+                "(in brackets the estimate the Chop panel states before OK).\n\n")
+        f.write(estimate_summary(rows))
         f.write("| case | expect | scale | printer mm | exit | pieces (solids) | pins | "
                 "connectors | glued sections | plates | support cm² | labels | verdict | "
-                "wall s | peak MB |\n" + "|---" * 15 + "|\n")
+                "search s (estimate) | wall s | peak MB |\n" + "|---" * 16 + "|\n")
         for r in rows:
             solids = f" ({r['solids']})" if r.get("solids", 1) > 1 else ""
             result = "" if "problems" in r else f": {r['result'][:90]}"
@@ -89,7 +130,7 @@ def write(rows, folder, commit):
                     f"{r.get('pins', '–')} | {r.get('connectors', '–')} | "
                     f"{r.get('glued', '–')} | {r.get('plates', '–')} | {support(r)} | "
                     + (f"{r['labels']} / {r['labels_skipped']}" if "labels" in r else "–")
-                    + f" | {r['verdict']} | {r['wall_s']:.1f} | "
+                    + f" | {r['verdict']} | {search_cell(r)} | {r['wall_s']:.1f} | "
                     f"{r.get('tree_peak_mb', r['peak_mb']):.0f} |\n")
         problems = [(r["case"], p) for r in rows for p in r.get("problems", [])]
         if problems:

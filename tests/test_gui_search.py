@@ -125,6 +125,14 @@ try:
         for w in panel.form.findChildren(kind)
         if w.mapTo(panel.form, QtCore.QPoint(w.width(), 0)).x() > panel.form.width()]
     res["own_scroll_areas"] = len(panel.form.findChildren(QtGui.QScrollArea))
+    # each entry of the connector box shown whole in it (FreeCAD 1.1's panel cut one to 12
+    # characters); the arrow and frame take about 30 px
+    metrics = panel.kind.fontMetrics()
+    res["kinds_cut"] = [panel.kind.itemText(i) for i in range(panel.kind.count())
+                        if metrics.boundingRect(panel.kind.itemText(i)).width() + 30
+                        > panel.kind.width()]
+    res["kind_tips"] = [panel.kind.itemData(i, QtCore.Qt.ToolTipRole)
+                        for i in range(panel.kind.count())]
     # by role: FreeCAD 1.1 adds the task dialog's buttons as its own, not as standard buttons
     def cancel_buttons():
         return [button for b in mw.findChildren(QtGui.QDialogButtonBox) if b.isVisible()
@@ -156,7 +164,7 @@ try:
     # --- a chop with every setting changed, recorded as a macro line; re-run shows them all
     panel.beam.setValue(1)
     panel.spacing.setValue(10.0)
-    panel.kind.setCurrentIndex([k for k, _ in task_panel.TYPES].index("pentagon"))
+    panel.kind.setCurrentIndex([k for k, *_ in task_panel.TYPES].index("pentagon"))
     panel.radius.setValue(4.0)
     panel.min_radius.setValue(2.5)
     panel.length.setValue(7.0)
@@ -417,6 +425,8 @@ def test_panel_fits_the_combo_view_with_status_on_top(gui):
     assert gui["combo_width"] is None or gui["form_min_width"] <= gui["combo_width"]
     assert gui["status_in_view"] is True
     assert gui["fields_clipped"] == [] and gui["own_scroll_areas"] == 0
+    assert gui["kinds_cut"] == [], "connector kinds cut off in their box"
+    assert all(gui["kind_tips"]), "each connector kind says what it makes"
 
 
 def test_chop_is_recorded_and_rerun_restores_every_setting(gui):

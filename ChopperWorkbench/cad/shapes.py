@@ -220,6 +220,16 @@ def _tessellation(shape, deflection, angular):
     return _once(("faces", float(deflection), float(angular)), shape, make)
 
 
+def model_size(shape):
+    """core.estimate.ModelSize of a solid, from a coarse tessellation (diagonal / 200: the
+    Chop panel measures it as it opens)."""
+    from ..core.estimate import ModelSize
+    copy = shape.copy()     # the tessellation stays on the copy, not in the user's model
+    points, triangles = copy.tessellate(max(shape.BoundBox.DiagonalLength / 200, 1e-3))
+    return ModelSize(np.array([(p.x, p.y, p.z) for p in points], float).reshape(-1, 3),
+                     shape.Volume, len(triangles))
+
+
 def precise_volume(shape):
     """Volume (mm³) by the divergence theorem, about the centre of the shape's box: each planar
     face exactly, (p − c)·n × its area / 3, and the curved faces on a fine tessellation. OCC's

@@ -5,7 +5,6 @@ the GUI stays live, showing the best tree's cut planes as a temporary preview, w
 then adds the result as one undo step through Gui.doCommand, so that a macro records the chop
 as a call of cad.document.chop. Cancel or a failure leaves the document as it was."""
 
-import math
 import threading
 import time
 import traceback
@@ -16,17 +15,21 @@ import FreeCAD
 import FreeCADGui
 from PySide import QtCore, QtGui
 
-from ..cad import document, features
-from ..core import obb, printpose
+from ..cad import document, features, shapes
+from ..core import estimate, printpose
 from ..core.objectives import default_weights
 from . import preferences
 from .qt import flags_int
 
 translate = FreeCAD.Qt.translate
 CUSTOM = "Custom"
-TYPES = [("auto", "Pegs, keys on thin walls"), ("pentagon", "Pentagonal peg and socket"),
-         ("key", "Key and groove (thin walls)"), ("dowel", "Dowel pin and holes"),
-         ("none", "None (glue)")]
+# (connector kind, its name in the box: short, the box is COMBO_CHARACTERS wide on FreeCAD 1.1's
+# narrow panel, and what it makes, shown as the entry's tip)
+TYPES = [("auto", "Automatic", "Pentagonal pegs where they fit, keys on walls too thin for one"),
+         ("pentagon", "Pegs", "Pentagonal peg and socket"),
+         ("key", "Keys", "Key and groove, for thin walls"),
+         ("dowel", "Dowel pins", "Dowel pin and holes: each pin is printed as a piece of its own"),
+         ("none", "None (glue)", "No joints: glue the cut faces")]
 POLL_MS = 100
 COMBO_CHARACTERS = 12   # a choice box is as wide as this many characters, at least
 ACTIVE = []     # the panel on screen, for scripts and tests: ACTIVE[0]
@@ -39,9 +42,6 @@ CANCEL_WAIT_S = 0.5        # Cancel waits this long for the worker thread, then 
 WEIGHTS = [("part", "Number of parts"), ("util", "Printer utilization"),
            ("connector", "Room for connectors"), ("fragility", "No thin fins"),
            ("seam", "Hidden seams"), ("symmetry", "Symmetry"), ("support", "Little support")]
-# Rough search time (s): this × beam width × candidate offsets per normal × cuts, over the
-# cores; measured on the shelf bracket and the corpus' chair (2 cores).
-SECONDS_PER_CANDIDATE_ROW = 0.03
 
 
 def _spin(value, low, high, step=1.0, decimals=2, suffix=" mm"):
@@ -71,7 +71,7 @@ class ChopTaskPanel:
         self.started = None
         self.timer = QtCore.QTimer()
         self.timer.timeout.connect(self._poll)
-        self.geometry = _Geometry.of(source)
+        self.geometry = _model_size(source)
         defaults = self._defaults(source, previous)
         self.avoid, self.prefer = list(defaults["avoid"]), list(defaults["prefer"])
         self.form = self._build_form(defaults)
@@ -207,8 +207,9 @@ class ChopTaskPanel:
 
         joints, grid = _group(translate("Chopper", "Connectors"), layout)
         self.kind = QtGui.QComboBox()
-        for _, label in TYPES:
+        for index, (_, label, tip) in enumerate(TYPES):
             self.kind.addItem(translate("Chopper", label))
+            self.kind.setItemData(index, translate("Chopper", tip), QtCore.Qt.ToolTipRole)
         self.radius = _spin(defaults["connector_radius"], 0.5, 50.0, 0.5)
         self.min_radius = _spin(defaults["min_connector_radius"], 0.5, 50.0, 0.5)
         self.length = _spin(defaults["connector_length"], 0.0, 200.0, 0.5)
@@ -220,10 +221,8 @@ class ChopTaskPanel:
         self.seed.setRange(0, 2 ** 31 - 1)
         self.seed.setValue(int(defaults["seed"]))
         self.seed.setToolTip(translate("Chopper", "The same seed places the same connectors"))
-        kinds = [k for k, _ in TYPES]
+        kinds = [kind for kind, *_ in TYPES]
         self.kind.setCurrentIndex(kinds.index(defaults.get("connector_type", "auto")))
-        self.kind.setSizeAdjustPolicy(QtGui.QComboBox.AdjustToMinimumContentsLengthWithIcon)
-        self.kind.setMinimumContentsLength(12)
         for label, box in (("Type", self.kind), ("Circumradius", self.radius),
                            ("Smallest circumradius", self.min_radius),
                            ("Length", self.length), ("Clearance", self.clearance),
@@ -330,7 +329,7 @@ class ChopTaskPanel:
                  else translate("Chopper", "its bounding box spans {0} printer volumes")
                  .format(theta0))
         self.estimate.setText(translate("Chopper", "{0} (by volume); {1}. Search: roughly {2}.")
-                              .format(pieces, boxes, _duration(g.seconds(
+                              .format(pieces, boxes, _duration(g.search_seconds(
                                   printer, self.beam.value(), self.spacing.value()))))
 
     def printer(self):
@@ -634,47 +633,18 @@ def _duration(seconds):
     return translate("Chopper", "{0:.1f} h").format(seconds / 3600)
 
 
-class _Geometry:
-    """What the estimate needs of the source, measured once: its volume, and its box (about
-    the minimum one, as the search's Θ0 uses) from a coarse tessellation."""
-
-    def __init__(self, points, volume):
-        frame = obb.minimum_obb_frame(points)
-        self.extents, _ = obb.extents_in_frame(points, frame)
-        self.volume = abs(float(volume))
-        low, high = points.min(axis=0), points.max(axis=0)
-        self.centre, self.diagonal = (low + high) / 2, float(math.dist(low, high))
-
-    @classmethod
-    def of(cls, source):
-        try:
-            if document.is_mesh_object(source):
-                mesh = source.Mesh
-                points = np.array([(p.x, p.y, p.z) for p in mesh.Points], float)
-                return cls(points, mesh.Volume)
-            shape = source.Shape
-            points, _ = shape.tessellate(max(shape.BoundBox.DiagonalLength / 200, 1e-3))
-            points = np.array([(p.x, p.y, p.z) for p in points], float)
-            return cls(points, shape.Volume)
-        except Exception as error:       # no estimate; OK still says what is wrong
-            FreeCAD.Console.PrintLog(f"Chopper: no estimate for '{source.Label}': {error}\n")
-            return None
-
-    def least(self, printer):
-        """The fewest pieces any chop can give: the volume over the printer's."""
-        return max(1, math.ceil(self.volume / math.prod(printer) - 1e-9))
-
-    def theta0(self, printer):
-        return int(obb.theta(self.extents, printer)[0])
-
-    def seconds(self, printer, beam_width, spacing):
-        """A rough search time: one step per cut, each scoring the beam's trees over ~130
-        normals × the offsets across the part; on every core."""
-        import os
-        cuts = max(self.least(printer), min(self.theta0(printer), 4 * self.least(printer))) - 1
-        offsets = float(np.linalg.norm(self.extents)) / max(spacing, 1e-3) if cuts else 0.0
-        return (SECONDS_PER_CANDIDATE_ROW * beam_width * offsets * max(cuts, 0)
-                / max(1, os.cpu_count() or 1) + 1.0)
+def _model_size(source):
+    """The source's core.estimate.ModelSize, or None (no estimate: OK still says what is
+    wrong)."""
+    try:
+        if document.is_mesh_object(source):
+            mesh = source.Mesh
+            points = np.array([(p.x, p.y, p.z) for p in mesh.Points], float)
+            return estimate.ModelSize(points, mesh.Volume, mesh.CountFacets)
+        return shapes.model_size(source.Shape)
+    except Exception as error:
+        FreeCAD.Console.PrintLog(f"Chopper: no estimate for '{source.Label}': {error}\n")
+        return None
 
 
 class _Preview:
