@@ -254,6 +254,26 @@ def test_a_part_that_fits_counts_once_per_separate_body():
     assert plan.objective["part"] == pytest.approx(3 / 2)      # Θ0 = 2
 
 
+def test_a_part_is_judged_for_support_on_its_cut_faces_too():
+    """A dome cut off a ball, in the tilted box a search might fit it in: on any face of that
+    box it rests on a point of its rim or its curved side, and a slicer must hold it up from the
+    first layer; on its cut face it needs nothing. Part.support takes the better."""
+    from types import SimpleNamespace
+    from ChopperWorkbench.core import printpose
+    from ChopperWorkbench.core.part import Part
+    ball = trimesh.creation.icosphere(subdivisions=4, radius=50.0)
+    dome = trimesh.intersections.slice_mesh_plane(ball, (0, 0, 1), (0, 0, 0), cap=True)
+    tilt = trimesh.transformations.rotation_matrix(np.radians(35), (1, 0, 0))[:3, :3]
+    frame = tilt.T                                   # rows: the box's axes
+    extents = np.ptp(dome.vertices @ frame.T, axis=0)
+    part = Part(dome, float(dome.volume), 1, frame, 0, extents, cell=(((0, 0, 1), 0.0, 1),))
+    problem = SimpleNamespace(printer=(200.0, 200.0, 200.0), overhang_deg=40.0)
+    tri = printpose.Triangles(dome.vertices, dome.faces)
+    on_the_box = printpose.frame_support(tri, frame, extents, problem.printer, 40.0)[0]
+    assert on_the_box > 0.01 * dome.volume
+    assert part.support(problem) < 1e-6 * dome.volume
+
+
 def test_connector_ratio_of_a_square_section():
     """A 40 × 40 mm section sampled every 2 mm, with feasible sites only in its central
     10 × 10 mm: A = 1600, a = hull (8 × 8 = 64) + perimeter 32 × r + π r²."""

@@ -55,13 +55,19 @@ class Part:
         return self._lumps
 
     def support(self, problem):
-        """mm³ of support the part needs printed on a face of its box (core.printpose
-        .frame_support; inf when the box fits the printer in none), made when first asked."""
+        """mm³ of support the part needs printed on a face of its box or on one of its cut
+        faces, whichever fitting pose needs least (core.printpose.frame_support, cut_face_support;
+        inf when none fits), made when first asked. The cut faces count: a piece of a scan has
+        no other flat face, and its box, tilted to fit, lays it on an edge."""
         if getattr(self, "_support", None) is None:
             from . import printpose
             tri = printpose.Triangles(self.mesh.vertices, self.mesh.faces)
-            self._support = printpose.frame_support(tri, self.frame, self.extents,
-                                                    problem.printer, problem.overhang_deg)[0]
+            self._support = min(
+                printpose.frame_support(tri, self.frame, self.extents, problem.printer,
+                                        problem.overhang_deg)[0],
+                printpose.cut_face_support(tri, [-side * np.asarray(normal, float)
+                                                 for normal, _, side in self.cell],
+                                           problem.printer, problem.overhang_deg))
         return self._support
 
     def seam_penalty(self, problem):

@@ -138,8 +138,15 @@ def _held_volume(tri, heights, lowest, facing, overhang_deg):
     return float(np.sum(tri.areas[held] * facing[held] * above[held]))
 
 
+def search_cost(tri, pose):
+    """mm³ of support the search counts for a pose: its support volume, or, when it rests on a
+    point or an edge rather than a face (not flat: the slicer must hold up its underside from
+    the first layer), the volume under every face that faces down at all."""
+    return pose.support_mm3 if pose.flat else support_volume(tri, pose.down, 0.0)
+
+
 def frame_support(tri, frame, extents, printer, overhang_deg=OVERHANG_DEG):
-    """(support volume mm³, down (3,)) of the best of the six poses that lay a box ``frame``
+    """(search_cost mm³, down (3,)) of the best of the six poses that lay a box ``frame``
     (rows: axes) of ``extents`` on the printer with a face of it on the bed, among those the box
     fits in; (inf, None) when it fits in none."""
     printer = np.asarray(printer, float)
@@ -150,9 +157,27 @@ def frame_support(tri, frame, extents, printer, overhang_deg=OVERHANG_DEG):
             continue
         for sign in (1.0, -1.0):
             down = sign * np.asarray(frame[axis], float)
-            volume = support_volume(tri, down, overhang_deg)
-            if volume < best[0]:
-                best = (volume, down)
+            a, b = (np.asarray(frame[k], float) for k in range(3) if k != axis)
+            rotation = np.stack([a, b, -down])
+            if np.linalg.det(rotation) < 0:
+                rotation[0] = -rotation[0]
+            cost = search_cost(tri, evaluate(tri, rotation, overhang_deg=overhang_deg))
+            if cost < best[0]:
+                best = (cost, down)
+    return best
+
+
+def cut_face_support(tri, downs, printer, overhang_deg=OVERHANG_DEG):
+    """search_cost (mm³) of the best pose among those that rest the piece on one of ``downs``
+    (outward normals of its cut faces) and fit the printer (either turn in the bed's plane);
+    inf when none does."""
+    best = np.inf
+    for down in downs:
+        rotation = rotation_down(down, tri.vertices)
+        for turn in (rotation, np.stack([rotation[1], -rotation[0], rotation[2]])):
+            pose = evaluate(tri, turn, overhang_deg=overhang_deg, printer=printer)
+            if pose.fits:
+                best = min(best, search_cost(tri, pose))
     return best
 
 
