@@ -43,7 +43,7 @@ class ChopperWorkbench(FreeCADGui.Workbench):
         # once, in the Report view, what is missing and how to install it.
         missing = install.missing_python_packages()
         if missing:
-            FreeCAD.Console.PrintWarning(install.missing_message(missing) + "\n")
+            install.logger.warning(install.missing_message(missing))
 
     def GetClassName(self):
         return "Gui::PythonWorkbench"
@@ -71,4 +71,16 @@ def _add_preferences():
         FreeCAD.Console.PrintWarning("Chopper: no preferences page: %s\n" % error)
 
 
+def _log_to_the_report_view():
+    """The package's log in the Report view from the start: a document opened before the
+    workbench is first activated reports too."""
+    try:
+        from ChopperWorkbench.gui import report_view
+        report_view.install()
+    except Exception as error:  # never keep FreeCAD from starting
+        import FreeCAD
+        FreeCAD.Console.PrintWarning("Chopper: no messages in the Report view: %s\n" % error)
+
+
+_log_to_the_report_view()
 _add_preferences()

@@ -63,7 +63,7 @@ bench: setup
 # annealer alone on 3,000 synthetic sites (the paper's 315,000 iterations).
 bench-connectors: setup
 	$(VENV)/bin/python bench/connectors.py --out bench
-	$(VENV)/bin/python -m ChopperWorkbench.core.anneal
+	$(VENV)/bin/python bench/anneal.py
 
 # Time and peak memory (all processes) for a 278,656-triangle mesh and a 996-face STEP solid.
 bench-limits: setup

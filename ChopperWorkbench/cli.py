@@ -6,7 +6,9 @@ nothing written), or pieces written but some cross-sections too thin for any con
 printed); 130 interrupted."""
 
 import argparse
+import contextlib
 import json
+import logging
 import math
 import os
 import signal
@@ -199,15 +201,52 @@ def _parser():
                       help="mesh input: also write each piece as STEP (one face per triangle)")
     chop.add_argument("--overwrite", action="store_true",
                       help="replace DIR if it already holds files")
-    chop.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    talk = chop.add_mutually_exclusive_group()
+    talk.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    talk.add_argument("--verbose", action="store_true",
+                      help="also print the library's debug detail (search, connectors, files "
+                      "written) on stderr")
     return parser
+
+
+class _LogLine(logging.Formatter):
+    """The library's records as the command line's own lines: 'chopper: warning: …'; a debug
+    line also names the module it comes from."""
+
+    def format(self, record):
+        level = record.levelname.lower()
+        if record.levelno < logging.INFO:
+            level += " " + record.name.split("ChopperWorkbench.", 1)[-1]
+        text = f"chopper: {level}: {record.getMessage()}"
+        if record.exc_info:
+            text += "\n" + self.formatException(record.exc_info)
+        return text
+
+
+@contextlib.contextmanager
+def _library_log(args):
+    """Show the library's log (the "ChopperWorkbench" loggers) on stderr while a command runs:
+    its warnings and errors, with --verbose its debug detail too, with --quiet only errors."""
+    log = logging.getLogger("ChopperWorkbench")
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(_LogLine())
+    level = log.level
+    log.setLevel(logging.DEBUG if args.verbose else logging.ERROR if args.quiet
+                 else logging.WARNING)
+    log.addHandler(handler)
+    try:
+        yield
+    finally:
+        log.removeHandler(handler)
+        log.setLevel(level)
 
 
 def main(argv=None):
     args = _parser().parse_args(argv)
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
     try:
-        return chop_command(args, say)
+        with _library_log(args):
+            return chop_command(args, say)
     except KeyboardInterrupt:
         print("chopper: interrupted; nothing was written", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -41,6 +41,24 @@ def thin_plate(tmp_path):
     return str(path)
 
 
+def test_verbose_shows_the_library_debug_lines_and_quiet_does_not(tmp_path):
+    """--verbose: the library's loggers' debug detail on stderr; --quiet and the default: none."""
+    import trimesh
+    box = tmp_path / "box.stl"
+    trimesh.creation.box((150, 40, 40)).export(box)            # one cut on a 100 mm printer
+    quick = (box, "--printer", "100x100x100", "--connector", "none", "--no-labels",
+             "--beam-width", "1")
+    code, _, verbose = chopper(*quick, "--out", tmp_path / "verbose", "--verbose")
+    assert code == 0, verbose
+    assert "chopper: debug core.search: plan: 1 cuts, 2 parts" in verbose
+    assert "chopper: debug cad.export: Piece 1: wrote Piece_1.3mf, Piece_1.stl" in verbose
+    for flag in ("--quiet", None):
+        code, stdout, stderr = chopper(*quick, "--out", tmp_path / str(flag),
+                                       *[flag] if flag else [])
+        assert code == 0 and "debug" not in stderr, stderr
+        assert (stdout == "") == (flag == "--quiet")
+
+
 def test_allowed_missing_connectors_exit_0_with_one_warning(tmp_path, App):
     """The corpus runs (test_corpus.py) use defaults; this is the flag that accepts glue."""
     out = tmp_path / "out"

@@ -4,6 +4,7 @@ A failed or cancelled chop removes everything it added, so the document is left 
 
 import dataclasses
 import json
+import logging
 import time
 
 import numpy as np
@@ -18,6 +19,8 @@ from ..core.objectives import default_weights
 from ..core.problem import AVOID_PENALTY, PREFER_PENALTY
 from ..core.search import SearchSettings, search
 from . import features, shapes
+
+logger = logging.getLogger(__name__)
 
 
 class ChopError(RuntimeError):
@@ -502,7 +505,7 @@ class ChopJob:
         self.plan = plan if plan is not None else self._search(mesh, searched, progress,
                                                                should_stop)
         if info.get("tessellation_closed"):
-            App.Console.PrintWarning(f"Chopper: {info['tessellation_closed']}\n")
+            logger.warning(info["tessellation_closed"])
         searched_at = time.perf_counter()
         self.layout = connector_layout(mesh, self.plan, self.settings.printer, self.joints,
                                        info["deflection_mm"])
@@ -557,8 +560,7 @@ class ChopJob:
         repaired = None
         if self.changes:
             from . import meshes
-            App.Console.PrintWarning(f"Chopper: '{self.source.Label}' repaired: "
-                                     + "; ".join(self.changes) + "\n")
+            logger.warning("'%s' repaired: %s", self.source.Label, "; ".join(self.changes))
             repaired = doc.addObject("Mesh::Feature", "Repaired")
             repaired.Label = f"{self.source.Label} (repaired)"
             repaired.Mesh = meshes.to_freecad(self.mesh)
@@ -572,14 +574,14 @@ class ChopJob:
                 doc.removeObject(repaired.Name)
             raise
         self.stages["cutting"] = time.perf_counter() - started
-        App.Console.PrintMessage(
-            f"Chopper: {len(self.plan.leaves)} pieces, {len(self.layout.connectors)} connectors; "
-            + ", ".join(f"{stage} {seconds:.1f} s" + (search_note(self.plan)
-                                                       if stage == "search" else "")
-                        for stage, seconds in self.stages.items()) + "\n")
+        logger.info("%d pieces, %d connectors; %s", len(self.plan.leaves),
+                    len(self.layout.connectors),
+                    ", ".join(f"{stage} {seconds:.1f} s" + (search_note(self.plan)
+                                                            if stage == "search" else "")
+                              for stage, seconds in self.stages.items()))
         for component, reason in self.layout.missing():
-            App.Console.PrintWarning(f"Chopper: cut {component.cut + 1}: a section of "
-                                     f"{component.area:.0f} mm² has no connector: {reason}\n")
+            logger.warning("cut %d: a section of %.0f mm² has no connector: %s",
+                           component.cut + 1, component.area, reason)
         if App.GuiUp:
             for obj in (self.source, repaired):
                 if obj is not None:

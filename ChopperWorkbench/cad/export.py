@@ -7,6 +7,7 @@ every one is complete, so a failure never leaves a half-written output folder.""
 import contextlib
 import errno
 import json
+import logging
 import os
 import re
 import shutil
@@ -21,6 +22,8 @@ import Part
 from ..core import joints as core_joints
 from . import features, printing, shapes
 from .document import connectors_of, piece_bodies, pieces_of, planes_of, sections_of
+
+logger = logging.getLogger(__name__)
 
 REPORT_SCHEMA = "chopper-report/1"
 
@@ -363,6 +366,7 @@ def write_pieces(chop, folder, mesh_step=False, formats=None, pose="assembly", p
             _write_mesh(piece, paths, matrix)
         else:
             _write_solid(piece, paths, matrix)
+        logger.debug("%s: wrote %s", piece.Label, ", ".join(sorted(files[k] for k in paths)))
         written.append(files)
     return written
 

@@ -10,9 +10,10 @@ comes back as JSON lines in a file (read without blocking), the plan as JSON; st
 worker's whole process group at once.
 
 The worker imports only ChopperWorkbench.core (never FreeCAD), so this module imports FreeCAD
-only where it reports."""
+only to find its interpreter."""
 
 import json
+import logging
 import os
 import pickle
 import shutil
@@ -27,6 +28,8 @@ INPUT, PROGRESS, RESULT, ERRORS = "input.pickle", "progress.jsonl", "plan.json",
 HURRY = "hurry"     # made by Worker.hurry: the worker's search finishes its best tree now
 POLL_S = 0.05
 _FOUND = {}          # sys.prefix -> (interpreter or None, why not)
+
+logger = logging.getLogger(__name__)
 
 
 def plain_python():
@@ -117,6 +120,8 @@ class Worker:
             [self.python, "-m", "ChopperWorkbench.cad.search_process", self.folder],
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=self.errors,
             env=env, cwd=self.folder, **kwargs)
+        logger.debug("search worker %d started: %s, in %s", self.process.pid, self.python,
+                     self.folder)
         return self
 
     @property
@@ -193,14 +198,14 @@ def search(mesh, settings, progress=None, should_stop=None, started=None, should
     """core.search.search(mesh, settings, progress, should_stop, should_hurry), run where the
     search can use every core: in this process outside FreeCAD; inside it, in a worker process
     (``started`` is then called with the Worker), or, without a Python interpreter to run one,
-    in this process and on one core, saying why on FreeCAD's console."""
+    in this process and on one core, saying why (a warning on this module's logger)."""
     from ..core.search import search as search_here
     if plain_python():
         return search_here(mesh, settings, progress, should_stop, should_hurry)
     python, why = interpreter()
     if python is None:
-        _say(f"Chopper: the search runs on one core ({why}); install FreeCAD's Python, "
-             f"python{sys.version_info[0]}.{sys.version_info[1]}, for all cores")
+        logger.warning("the search runs on one core (%s); install FreeCAD's Python, "
+                       "python%d.%d, for all cores", why, *sys.version_info[:2])
         return search_here(mesh, settings, progress, should_stop, should_hurry)
     return run_worker(mesh, settings, python, progress, should_stop, started, should_hurry)
 
@@ -229,14 +234,6 @@ def run_worker(mesh, settings, python, progress=None, should_stop=None, started=
             time.sleep(POLL_S)
     finally:
         worker.close()
-
-
-def _say(line):
-    try:
-        import FreeCAD
-        FreeCAD.Console.PrintWarning(line + "\n")
-    except ImportError:
-        print(line, file=sys.stderr)
 
 
 def main(folder):

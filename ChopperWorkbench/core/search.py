@@ -2,6 +2,7 @@
 
 import copy
 import heapq
+import logging
 import os
 import pickle
 import sys
@@ -19,6 +20,8 @@ from .normals import candidate_normals
 from .part import Part, cut_mesh
 from .plan import BELOW, ABOVE, Cut, Plan
 from .problem import Problem, SearchSettings  # noqa: F401  (SearchSettings is public here)
+
+logger = logging.getLogger(__name__)
 
 
 class SearchError(RuntimeError):
@@ -212,6 +215,9 @@ def search(mesh, settings, progress=None, should_stop=None, should_hurry=None):
     first = Tree({0: root}, [0], [])
     first.score, first.scores = objectives.score_tree(problem, first)
     max_steps = 4 * root.theta + 50  # each step adds a part; far past any sensible count
+    logger.debug("%d triangles spanning %d printer volumes; beam width %d, %d normals, "
+                 "workers %s", len(mesh.faces), root.theta, settings.beam_width,
+                 settings.normal_count, settings.workers)
     quick = _QuickFinisher(problem, should_stop, max_steps)
     complete = [] if first.done else [t for t in [quick.finish(first)] if t is not None]
     first_plan_s = time.perf_counter() - started if complete else None
@@ -259,6 +265,9 @@ def search(mesh, settings, progress=None, should_stop=None, should_hurry=None):
     finally:
         evaluator.close()
     best = min(complete + [t for t in beam if t.done], key=lambda t: t.score)
+    logger.debug("plan: %d cuts, %d parts, f = %.4f after %d steps and %d cuts evaluated, "
+                 "%.1f s%s", len(best.cuts), len(best.leaves), best.score, step, evaluated,
+                 time.perf_counter() - started, f" (stopped: {stopped})" if stopped else "")
     return Plan(cuts=list(best.cuts), leaves=list(best.leaves),
                 objective={"total": best.score, **best.scores},
                 print_frames={i: best.parts[i].frame for i in best.leaves}, stopped=stopped,

@@ -3,8 +3,8 @@
 Importing this module registers the commands with FreeCAD (Gui.addCommand).
 """
 
+import logging
 import os
-import traceback
 
 import FreeCAD
 import FreeCADGui
@@ -14,6 +14,7 @@ from .qt import run_modal
 from .selection import chop_source, selected_chop
 
 translate = FreeCAD.Qt.translate
+logger = logging.getLogger(__name__)
 QT_TRANSLATE_NOOP = FreeCAD.Qt.QT_TRANSLATE_NOOP
 
 
@@ -46,7 +47,7 @@ def _dependencies_present():
     missing = install.missing_python_packages()
     if not missing:
         return True
-    FreeCAD.Console.PrintWarning(install.missing_message(missing) + "\n")
+    logger.warning(install.missing_message(missing))
     return install.InstallDialog(missing, install.missing_optional_packages()).exec()
 
 
@@ -134,7 +135,7 @@ class PlaceConnectorsCommand:
                 "App.getDocument(%r).getObject(%r))" % (doc.Name, chop.Name))
         except Exception as exc:
             doc.abortTransaction()
-            FreeCAD.Console.PrintError(traceback.format_exc())
+            logger.exception("placing connectors failed")
             lines = str(exc).strip().splitlines()
             _message_box(translate("Chopper", "Placing connectors failed"),
                          type(exc).__name__ + (": " + lines[0] if lines else ""))

@@ -2,8 +2,8 @@
 folder, as assembled or laid on the printer's bed. The work is cad.export.export_chop; this is
 its dialog."""
 
+import logging
 import os
-import traceback
 
 import FreeCAD
 from PySide import QtCore, QtGui
@@ -12,6 +12,7 @@ from .qt import run_modal
 from .selection import selected_chop
 
 translate = FreeCAD.Qt.translate
+logger = logging.getLogger(__name__)
 QT_TRANSLATE_NOOP = FreeCAD.Qt.QT_TRANSLATE_NOOP
 
 ICON = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
@@ -154,7 +155,7 @@ class ExportCommand:
         try:
             paths = export.export_chop(chop, folder, formats, pose, overwrite, scad, print_ready)
         except Exception as exc:
-            FreeCAD.Console.PrintError(traceback.format_exc())
+            logger.exception("export failed")
             QtGui.QApplication.restoreOverrideCursor()
             lines = str(exc).strip().splitlines()
             _message(QtGui.QMessageBox.Warning, translate("Chopper", "Export failed"),
@@ -162,7 +163,5 @@ class ExportCommand:
             return
         QtGui.QApplication.restoreOverrideCursor()
         written = sum(len(files) for _, _, files in os.walk(folder))   # the plates' too
-        FreeCAD.Console.PrintMessage(
-            translate("Chopper", "Chopper: {0} files written to {1}").format(written, folder)
-            + "\n")
+        logger.info(translate("Chopper", "{0} files written to {1}").format(written, folder))
 

@@ -9,6 +9,7 @@ sys.path for user packages.
 
 import importlib
 import importlib.util
+import logging
 import os
 import sys
 
@@ -19,6 +20,7 @@ from .. import dependencies
 from ..dependencies import requirements
 
 translate = FreeCAD.Qt.translate
+logger = logging.getLogger(__name__)
 
 
 def _missing(optional):
@@ -98,7 +100,8 @@ def pip_missing():
 
 
 def missing_message(missing):
-    """One line for the Report view: what is missing and how to install it."""
+    """One line for the Report view (which says "Chopper: " first): what is missing and how to
+    install it."""
     hint = install_hint(missing)
     if pip_missing():
         hint = translate(
@@ -106,7 +109,7 @@ def missing_message(missing):
             "then: {0}").format(hint)
     return translate(
         "Chopper",
-        "Chopper: missing Python packages: {0}. Chop offers to install them; or install them "
+        "missing Python packages: {0}. Chop offers to install them; or install them "
         "with: {1} and restart FreeCAD.",
     ).format(", ".join(missing), hint)
 
@@ -242,7 +245,7 @@ class InstallDialog:
         self.status.setText(text)
         self.install_button.setEnabled(bool(missing_python_packages()) and not pip_missing())
         self.close_button.setEnabled(True)
-        FreeCAD.Console.PrintMessage("Chopper: %s\n" % text)
+        logger.info(text)
 
     def exec(self):
         from .qt import run_modal

@@ -5,6 +5,7 @@ the GUI stays live, showing the best tree's cut planes as a temporary preview, w
 then adds the result as one undo step through Gui.doCommand, so that a macro records the chop
 as a call of cad.document.chop. Cancel or a failure leaves the document as it was."""
 
+import logging
 import math
 import threading
 import time
@@ -23,6 +24,7 @@ from . import preferences
 from .qt import flags_int
 
 translate = FreeCAD.Qt.translate
+logger = logging.getLogger(__name__)
 CUSTOM = "Custom"
 TYPES = [("auto", "Pegs, keys on thin walls"), ("pentagon", "Pentagonal peg and socket"),
          ("key", "Key and groove (thin walls)"), ("dowel", "Dowel pin and holes"),
@@ -502,7 +504,7 @@ class ChopTaskPanel:
         if self.error is not None:
             self._remove_preview()
             self.fields.setEnabled(True)
-            FreeCAD.Console.PrintError(self.error_text)
+            logger.error("the search failed:\n%s", self.error_text.rstrip())
             self._show_error(self.error)
             return
         self.status.setText(translate("Chopper", "Found {0} pieces ({1}); placing connectors "
@@ -535,7 +537,7 @@ class ChopTaskPanel:
             self.chop = made[0]
         except Exception as error:
             self.doc.abortTransaction()
-            FreeCAD.Console.PrintError(traceback.format_exc())
+            logger.exception("building the chop failed")
             self.fields.setEnabled(True)
             self._show_error(error)
             return
@@ -543,11 +545,9 @@ class ChopTaskPanel:
         self.undo_mark = self.doc.UndoCount
         seconds = self.job_seconds()
         for warning in document.separate_bodies_warnings(self.chop):
-            FreeCAD.Console.PrintWarning(f"Chopper: {warning}\n")
-        FreeCAD.Console.PrintMessage(
-            "Chopper: search {0:.1f} s{1}; objective {2}\n".format(
-                self.job.stages["search"], document.search_note(self.job.plan),
-                _terms(self.job.plan.objective)))
+            logger.warning(warning)
+        logger.info("search %.1f s%s; objective %s", self.job.stages["search"],
+                    document.search_note(self.job.plan), _terms(self.job.plan.objective))
         self.status.setText(translate(
             "Chopper", "Chopped into {0} pieces with {1} connectors in {2}. OK keeps them, "
                        "Cancel removes them.")
@@ -563,9 +563,8 @@ class ChopTaskPanel:
             self.doc.undo()
             self.doc.recompute()
         else:
-            FreeCAD.Console.PrintWarning(
-                "Chopper: the document changed after the chop, so it was kept; remove it with "
-                "Edit > Undo or by deleting the Chop\n")
+            logger.warning("the document changed after the chop, so it was kept; remove it "
+                           "with Edit > Undo or by deleting the Chop")
         self.chop = None
 
     def job_seconds(self):
@@ -585,7 +584,7 @@ class ChopTaskPanel:
         try:
             self.preview = _Preview(self.doc, self.geometry, key)
         except Exception as error:       # a view without a scene graph: no preview, no harm
-            FreeCAD.Console.PrintWarning(f"Chopper: no preview of the cuts: {error}\n")
+            logger.warning("no preview of the cuts: %s", error)
             self.preview = None
 
     def _remove_preview(self):
@@ -597,7 +596,7 @@ class ChopTaskPanel:
         lines = str(error).strip().splitlines()
         text = lines[0] if lines else type(error).__name__
         self.status.setText(translate("Chopper", "Not chopped: {0}").format(text))
-        FreeCAD.Console.PrintWarning("Chopper: " + text + "\n")
+        logger.warning(text)
 
     def getStandardButtons(self):
         return flags_int(QtGui.QDialogButtonBox.Ok | QtGui.QDialogButtonBox.Cancel)
@@ -657,7 +656,7 @@ class _Geometry:
             points = np.array([(p.x, p.y, p.z) for p in points], float)
             return cls(points, shape.Volume)
         except Exception as error:       # no estimate; OK still says what is wrong
-            FreeCAD.Console.PrintLog(f"Chopper: no estimate for '{source.Label}': {error}\n")
+            logger.debug("no estimate for '%s': %s", source.Label, error)
             return None
 
     def least(self, printer):
