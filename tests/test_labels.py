@@ -143,17 +143,6 @@ def test_deboss_solid_cuts_exactly_0_6_mm_clear_of_connector_and_edges(labels):
     assert footprint.within(region) and footprint.distance(region.exterior) >= MIN_WALL - 1e-6
 
 
-def test_deboss_mesh_is_watertight_and_exact(labels):
-    mesh = block_mesh()
-    region = labels.mesh_cut_face_region(mesh, *X_FACE)
-    outline, _ = labels.place(region, [Point(30, 20).buffer(8)], "80", MIN_WALL)
-    after = labels.deboss_mesh(mesh, *X_FACE, outline)
-    assert after.is_watertight and after.is_winding_consistent
-    assert mesh.volume - after.volume == pytest.approx(outline.area * 0.6, rel=1e-3)
-    low, high = after.bounds
-    assert np.allclose([low, high], mesh.bounds)    # nothing added outside the box
-
-
 def test_the_label_reads_from_outside_the_piece(labels):
     """Looking at the face x = 100 from +x (z up), +y is to the right: "1" is left of "2",
     and the top bar of a "7" is up."""

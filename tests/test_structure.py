@@ -8,9 +8,9 @@ import trimesh
 from shapely.geometry import Polygon
 
 from ChopperWorkbench.core.structure import (
-    GRAVITY, PLA_DENSITY, StressField, assemble, clamp, default_pitch, exterior_nodes,
-    node_grid, solve_clamped, structure_objective, tetrahedralize, voxel_grid, voxel_nodes,
-    voxel_operators, voxelize)
+    GRAVITY, KUHN, PLA_DENSITY, StressField, assemble, clamp, default_pitch, exterior_nodes,
+    node_grid, solve_clamped, structure_objective, voxel_grid, voxel_nodes, voxel_operators,
+    voxelize)
 
 RHO_G = PLA_DENSITY * GRAVITY      # N/mm³
 
@@ -87,8 +87,10 @@ def test_default_grid_is_refined_where_the_model_is_thinner_than_a_voxel():
 
 
 def test_six_tetrahedra_per_voxel_form_a_conforming_mesh():
+    """The solver's split of each voxel (KUHN) on voxel_nodes' shared corners."""
     filled = np.random.default_rng(0).random((6, 5, 4)) < 0.6
-    nodes, tets = tetrahedralize(filled, np.zeros(3), 2.0)
+    nodes, corners = voxel_nodes(filled, np.zeros(3), 2.0)
+    tets = corners[:, KUHN].reshape(-1, 4)
     assert len(tets) == 6 * filled.sum()
     corners = nodes[tets]
     volume = np.einsum("ij,ij->i", corners[:, 1] - corners[:, 0],

@@ -331,14 +331,6 @@ def _mesh_prism(normal, offset, outline, top, bottom):
     return prism.transform(np.column_stack([u, v, n, origin + bottom * n]))
 
 
-def deboss_mesh(mesh, normal, offset, outline, depth=DEPTH_MM):
-    """Same for a trimesh: the outline extruded (manifold3d) and subtracted exactly; returns a
-    watertight trimesh."""
-    from ..core import meshcut
-    result = meshcut.to_manifold(mesh) - _mesh_prism(normal, offset, outline, _LIFT, -depth)
-    return meshcut.from_manifold(result)
-
-
 ARROW = "\u2192"
 
 

@@ -195,13 +195,6 @@ def voxel_nodes(filled, origin, pitch):
     return origin + pitch * node_grid, corners.reshape(-1, 8)
 
 
-def tetrahedralize(filled, origin, pitch):
-    """The conforming tetrahedral mesh of the filled voxels, six tetrahedra per voxel.
-    Returns (nodes (n, 3) mm, tets (6 v, 4) node indices, positively oriented)."""
-    nodes, corners = voxel_nodes(filled, origin, pitch)
-    return nodes, corners[:, KUHN].reshape(-1, 4)
-
-
 def exterior_nodes(filled):
     """For each grid node (nx+1, ny+1, nz+1): is it a corner of both a filled and an empty voxel
     (or of a filled voxel on the grid's edge)?"""

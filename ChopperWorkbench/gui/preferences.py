@@ -67,10 +67,6 @@ def save_user_preset(name, size):
     _store_user_presets([p for p in user_presets() if p[0] != name] + [(name, size)])
 
 
-def delete_user_preset(name):
-    _store_user_presets([p for p in user_presets() if p[0] != name])
-
-
 def all_presets():
     """Built-in presets, then the user's (a user preset cannot shadow a built-in one)."""
     builtin = dict(PRINTER_PRESETS)
