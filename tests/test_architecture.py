@@ -91,5 +91,70 @@ def test_the_core_imports_no_host_and_has_no_cycle():
     assert _cycles(graph) == []
 
 
+# What writes to the file system, by the call's dotted name (os.replace) or its last part
+# (Path.write_text); open/fdopen only with a mode that writes.
+WRITING_CALLS = {"os.replace", "os.rename", "os.remove", "os.unlink", "os.makedirs", "os.mkdir",
+                 "os.rmdir"}
+WRITING_METHODS = {"write_text", "write_bytes"}
+WRITING_MODULES = ("shutil.", "tempfile.")
+# The one exception: the search hands each step to its worker processes in a temporary file it
+# removes after the step (process plumbing, never output).
+SCRATCH = {("ChopperWorkbench.core.search", call)
+           for call in ("tempfile.mkstemp", "os.fdopen", "os.remove")}
+
+
+def _dotted(node):
+    """'os.path.join' for the expression os.path.join, None for anything but names and dots."""
+    parts = []
+    while isinstance(node, ast.Attribute):
+        parts.append(node.attr)
+        node = node.value
+    return ".".join([node.id] + parts[::-1]) if isinstance(node, ast.Name) else None
+
+
+def _writing_mode(call):
+    """Whether an open()/fdopen() call names a mode that writes, appends or creates."""
+    mode = call.args[1] if len(call.args) > 1 else next(
+        (k.value for k in call.keywords if k.arg == "mode"), None)
+    if mode is None:
+        return False                       # the default, "r"
+    if not (isinstance(mode, ast.Constant) and isinstance(mode.value, str)):
+        return True                        # a mode not known here: assume the worst
+    return bool(set(mode.value) & set("wax+"))
+
+
+def _file_writes(path):
+    """[(line, call)] of the calls in the module at ``path`` that write files."""
+    found = []
+    for node in ast.walk(ast.parse(open(path, encoding="utf-8").read())):
+        if not isinstance(node, ast.Call):
+            continue
+        name = _dotted(node.func) or ""
+        method = node.func.attr if isinstance(node.func, ast.Attribute) else None
+        if (name in ("open", "io.open", "os.fdopen") and _writing_mode(node)
+                or name in WRITING_CALLS or name.startswith(WRITING_MODULES)
+                or method in WRITING_METHODS):
+            found.append((node.lineno, name or method))
+    return found
+
+
+def test_the_core_writes_no_files():
+    """core/ is geometry and search: what it makes (3MF bytes, plates, the assembly sheet's
+    text) the export layer (cad/) writes."""
+    core = {n: p for n, p in _modules().items() if n.startswith("ChopperWorkbench.core")}
+    writes = [(name, line, call) for name, path in core.items()
+              for line, call in _file_writes(path) if (name, call) not in SCRATCH]
+    assert writes == []
+
+
+def test_the_file_write_finder_finds_writes(tmp_path):
+    module = tmp_path / "m.py"
+    module.write_text("open(p, 'w')\nopen(p)\nopen(p, mode='ab')\nio.open(p, 'rb')\n"
+                      "Path(p).write_text('x')\nos.replace(a, b)\nshutil.copy(a, b)\n"
+                      "os.path.join(a, b)\nf.write(b)\n")
+    assert _file_writes(module) == [(1, "open"), (3, "open"), (5, "write_text"),
+                                    (6, "os.replace"), (7, "shutil.copy")]
+
+
 def test_the_cycle_finder_finds_a_cycle():
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]

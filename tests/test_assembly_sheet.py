@@ -9,7 +9,8 @@ import numpy as np
 import trimesh
 
 from ChopperWorkbench.core import assembly_sheet
-from ChopperWorkbench.core.assembly_sheet import sheet_html, sheet_svg, write_sheet
+from ChopperWorkbench.cad.writers import write_sheet
+from ChopperWorkbench.core.assembly_sheet import sheet_html, sheet_svg
 
 NS = "{http://www.w3.org/2000/svg}"
 VIEW = (1.0, -1.0, 0.8)

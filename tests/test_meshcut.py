@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import coil, flat_sheet
+from ChopperWorkbench.cad import writers
 from ChopperWorkbench.core import crossings, meshcut, surface
 from ChopperWorkbench.core.joints import Prism
 from ChopperWorkbench.core.plan import Cut, Plan
@@ -331,7 +332,7 @@ def test_3mf_round_trip(tmp_path):
     pieces = meshcut.cut_pieces(box((40, 30, 20), (5, 3, 0)), two_cut_plan())
     named = {f"piece {leaf}": mesh for leaf, mesh in pieces.items()}
     path = tmp_path / "pieces.3mf"
-    meshcut.write_3mf(path, named)
+    writers.write_3mf(path, named)
     back = meshcut.read_3mf(path)
     assert set(back) == set(named)
     for name, mesh in named.items():
@@ -349,7 +350,7 @@ def test_3mf_round_trip(tmp_path):
 
 def test_stl_written_reads_back(tmp_path):
     path = tmp_path / "box.stl"
-    meshcut.write_stl(path, box())
+    writers.write_stl(path, box())
     back = trimesh.load(path)
     assert back.is_watertight
     assert back.volume == pytest.approx(box().volume, rel=1e-6)   # STL is float32

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 import trimesh
 
+from ChopperWorkbench.cad.writers import write_plates
 from ChopperWorkbench.core import meshcut
-from ChopperWorkbench.core.plates import PlateError, Spot, pack, transform, write_plates
+from ChopperWorkbench.core.plates import PlateError, Spot, pack, transform
 
 TOL = 1e-9
 
@@ -148,7 +149,7 @@ def test_transform_turns_then_moves():
 
 
 # ---------------------------------------------------------------------------------------------
-# write_plates
+# write_plates (cad.writers: core.plates.arrange's plates written)
 
 def test_write_plates(tmp_path):
     extents = [(90, 90, 20), (90, 60, 35), (120, 40, 10), (50, 50, 50), (70, 30, 15),

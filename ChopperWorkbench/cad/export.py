@@ -20,7 +20,7 @@ import Import
 import Part
 
 from ..core import joints as core_joints
-from . import features, printing, shapes
+from . import features, printing, shapes, writers
 from .document import connectors_of, piece_bodies, pieces_of, planes_of, sections_of
 
 logger = logging.getLogger(__name__)
@@ -372,15 +372,14 @@ def write_pieces(chop, folder, mesh_step=False, formats=None, pose="assembly", p
 
 
 def _write_mesh(piece, paths, matrix):
-    from ..core import meshcut
     from . import meshes
     mesh = meshes.to_trimesh(piece.Mesh)
     if matrix is not None:
         mesh.apply_transform(matrix)
     if "stl" in paths:
-        meshcut.write_stl(paths["stl"], mesh)
+        writers.write_stl(paths["stl"], mesh)
     if "3mf" in paths:
-        meshcut.write_3mf(paths["3mf"], {piece.Label: mesh})
+        writers.write_3mf(paths["3mf"], {piece.Label: mesh})
     if "step" in paths:
         write_step(shapes.solid_from_mesh(mesh), piece.Label, paths["step"])
 
@@ -404,9 +403,8 @@ def _write_solid(piece, paths, matrix):
         if "stl" in paths:
             mesh.write(paths["stl"])
         if "3mf" in paths:
-            from ..core import meshcut
             from . import meshes
-            meshcut.write_3mf(paths["3mf"], {piece.Label: meshes.to_trimesh(mesh)})
+            writers.write_3mf(paths["3mf"], {piece.Label: meshes.to_trimesh(mesh)})
 
 
 def write_step(shape, label, path):

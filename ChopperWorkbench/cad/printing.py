@@ -139,12 +139,12 @@ def print_mesh(obj, matrix):
 def write_plates(chop, folder, poses, spacing=PLATE_SPACING_MM, margin=PLATE_MARGIN_MM):
     """plate_N.3mf and plate_N.stl in ``folder`` (made here) for the pieces and pins in their
     print poses; returns the report's "plates" entry."""
-    from ..core import plates
+    from . import writers
     os.makedirs(folder, exist_ok=True)
     meshes = [print_mesh(p.obj, print_transform(p.obj, p.pose.rotation)) for p in poses]
     bed = features.Chop.printer(chop)[:2]
-    written = plates.write_plates(folder, meshes, bed, spacing, margin,
-                                  names=[p.obj.Label for p in poses])
+    written = writers.write_plates(folder, meshes, bed, spacing, margin,
+                                 names=[p.obj.Label for p in poses])
     return {"bed_mm": bed.tolist(), "spacing_mm": spacing, "margin_mm": margin,
             "folder": os.path.basename(folder), "plates": written}
 
@@ -223,7 +223,7 @@ def write_assembly_sheet(chop, folder, poses, title):
     """assembly.svg and assembly.html in ``folder``: the exploded pieces (their triangles from
     ``poses``) with their numbers and the table of assembly_steps. Returns the report's
     "assembly" entry."""
-    from ..core import assembly_sheet
+    from . import writers
     moved = explode_offsets(chop)
     triangles = {p.obj.Name: p.triangles for p in poses}
     pieces = []
@@ -232,7 +232,7 @@ def write_assembly_sheet(chop, folder, poses, title):
         pieces.append({"number": number, "label": piece.Label, "vertices": vertices,
                        "faces": faces, "offset": moved[piece.Name]})
     steps = assembly_steps(chop, sections_of(chop))
-    svg, html = assembly_sheet.write_sheet(folder, pieces, steps, title)
+    svg, html = writers.write_sheet(folder, pieces, steps, title)
     return {"svg": svg, "html": html, "steps": steps}
 
 

@@ -320,10 +320,9 @@ def _reach(source):
 
 def _write_source(source, path):
     """The source as STL: its mesh, or its solid tessellated as the pieces' STL files are."""
-    from ..core import meshcut
-    from . import meshes, shapes
+    from . import meshes, shapes, writers
     if source.isDerivedFrom("Mesh::Feature"):
         mesh = meshes.to_trimesh(source.Mesh)
     else:
         mesh = meshes.to_trimesh(shapes.fine_mesh(features.source_shape(source)))
-    meshcut.write_stl(path, mesh)
+    writers.write_stl(path, mesh)

@@ -1,12 +1,12 @@
 """The assembly sheet: an exploded view of the chopped pieces with their numbers (SVG) and the
-table of assembly steps (HTML), drawn headless from the pieces' tessellations with numpy alone.
+table of assembly steps (HTML), drawn headless from the pieces' tessellations with numpy alone
+(as text: cad.writers writes them).
 
 The view is an orthographic projection, flat-shaded and painted far to near (painter's
 algorithm). There is no depth buffer, so triangles that interpenetrate may overlap wrongly; the
 pieces of an exploded view rarely do."""
 
 import html
-import os
 
 import numpy as np
 
@@ -192,14 +192,3 @@ def sheet_html(svg_text, steps, title, notes=()):
         '<table>', *rows, '</table>', *(f'<p>{html.escape(str(n))}</p>' for n in notes),
         '</body>', '</html>', ''])
 
-
-def write_sheet(folder, pieces, steps, title, notes=()):
-    """Write folder/assembly.svg and folder/assembly.html (which embeds the same SVG); returns
-    their names relative to folder."""
-    os.makedirs(folder, exist_ok=True)
-    svg = sheet_svg(pieces, title)
-    names = ("assembly.svg", "assembly.html")
-    for name, text in zip(names, (svg, sheet_html(svg, steps, title, notes))):
-        with open(os.path.join(folder, name), "w", encoding="utf-8", newline="\n") as stream:
-            stream.write(text)
-    return names

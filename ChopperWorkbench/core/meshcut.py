@@ -1,5 +1,5 @@
 """Meshes in and pieces out: repair a scan or export into a closed solid, apply a Plan to it with
-manifold3d, and write the pieces (3MF, STL).
+manifold3d, and read and make 3MF (the bytes: cad.writers writes them).
 
 Lengths are in mm, volumes in mm³. manifold3d is imported only where it is used, so the rest of
 the core does not need it."""
@@ -657,10 +657,11 @@ RELS = (
     f'<Relationship Target="/3D/3dmodel.model" Id="rel0" Type="{MODEL_REL}"/></Relationships>\n')
 
 
-def write_3mf(path, meshes):
-    """Write {name: trimesh} as one 3MF (core spec, millimetres), one object per mesh, all on the
-    build plate where they are. Written directly (trimesh's 3MF needs lxml, which the project
-    does not require); coordinates keep full double precision."""
+def three_mf(meshes):
+    """{name: trimesh} as the bytes of one 3MF (core spec, millimetres), one object per mesh, all
+    on the build plate where they are (cad.writers.write_3mf writes them). Made directly
+    (trimesh's 3MF needs lxml, which the project does not require); coordinates keep full double
+    precision."""
     out = io.StringIO()
     out.write(f'<?xml version="1.0" encoding="UTF-8"?>\n<model unit="millimeter" '
               f'xml:lang="en-US" xmlns="{CORE_NS}">\n<resources>\n')
@@ -676,14 +677,16 @@ def write_3mf(path, meshes):
     out.write('</resources>\n<build>\n')
     out.writelines(f'<item objectid="{i}"/>\n' for i in range(1, len(meshes) + 1))
     out.write('</build>\n</model>\n')
-    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+    package = io.BytesIO()
+    with zipfile.ZipFile(package, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("[Content_Types].xml", CONTENT_TYPES)
         z.writestr("_rels/.rels", RELS)
         z.writestr("3D/3dmodel.model", out.getvalue())
+    return package.getvalue()
 
 
 def read_3mf(path):
-    """{name: trimesh} of the mesh objects of a 3MF's root model (as write_3mf writes them;
+    """{name: trimesh} of the mesh objects of a 3MF's root model (as three_mf makes them;
     components and build transforms are not applied)."""
     with zipfile.ZipFile(path) as z:
         rels = ElementTree.fromstring(z.read("_rels/.rels"))
@@ -705,11 +708,3 @@ def read_3mf(path):
             process=False)
     return meshes
 
-
-def write_stl(path, mesh):
-    """Write one mesh as binary STL (trimesh's exporter). The file is ours to close: trimesh,
-    given a path, leaves it open when the write fails (a full disk), and Python 3.14 then
-    reports the failed flush at garbage collection, after the error line."""
-    from trimesh.exchange.stl import export_stl
-    with open(path, "wb") as f:
-        f.write(export_stl(mesh))

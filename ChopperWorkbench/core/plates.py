@@ -1,17 +1,13 @@
 """Printer beds ("plates") for the printed pieces: pack their footprints onto as few beds as
-possible and write one 3MF and one STL per bed.
+possible, each bed's pieces moved to their places (cad.writers writes a 3MF and an STL per bed).
 
 Each piece comes in its print pose with its bounding box min corner at the origin, so its
 footprint is [0, w] × [0, d]. The packing is MaxRects (best short side fit) with 90° turns about
-z, largest area first, first fit across the open plates. No FreeCAD here: numpy and trimesh."""
+z, largest area first, first fit across the open plates. No FreeCAD here, and no files: numpy."""
 
-import os
 from dataclasses import dataclass
 
 import numpy as np
-import trimesh
-
-from .meshcut import write_3mf, write_stl
 
 # Round-off allowance (mm) when a rectangle is compared with a free space or the bed: a piece
 # exactly as wide as the gap must still fit.
@@ -166,13 +162,13 @@ def _unique(names):
     return out
 
 
-def write_plates(folder, meshes, bed, spacing=5.0, margin=5.0, names=None):
-    """Pack the meshes (each in its print pose, box min corner at the origin) onto plates and
-    write folder/plate_N.3mf (one object per piece, at its place on the bed) and
-    folder/plate_N.stl (the plate's pieces as one binary STL), N from 1.
+def arrange(meshes, bed, spacing=5.0, margin=5.0, names=None):
+    """Pack the meshes (each in its print pose, box min corner at the origin) onto plates.
 
-    Returns, per plate, {"plate", "3mf", "stl", "pieces" (names), "transforms" (4 × 4 lists,
-    print pose to bed), "bed_area_used_mm2" (sum of footprint areas), "bed_fraction"}."""
+    Returns, per plate N from 1, (its entry {"plate", "3mf", "stl" (the file names
+    plate_N.3mf and plate_N.stl), "pieces" (names), "transforms" (4 × 4 lists, print pose to
+    bed), "bed_area_used_mm2" (sum of footprint areas), "bed_fraction"}, {name: the piece's
+    mesh moved to its place on the bed})."""
     if names is None:
         names = [f"piece {i + 1}" for i in range(len(meshes))]
     if len(names) != len(meshes):
@@ -186,20 +182,16 @@ def write_plates(folder, meshes, bed, spacing=5.0, margin=5.0, names=None):
                              "not the origin; move it there first (apply_translation(-bounds[0]))")
         footprints.append((high[0], high[1]))
     plates = pack(footprints, bed, spacing, margin)
-    os.makedirs(folder, exist_ok=True)
-    report = []
+    arranged = []
     for number, spots in enumerate(plates, start=1):
         placed, matrices = {}, []
         for spot in spots:
             matrix = transform(spot, footprints[spot.index])
             placed[names[spot.index]] = meshes[spot.index].copy().apply_transform(matrix)
             matrices.append(matrix.tolist())
-        files = {"3mf": f"plate_{number}.3mf", "stl": f"plate_{number}.stl"}
-        write_3mf(os.path.join(folder, files["3mf"]), placed)
-        write_stl(os.path.join(folder, files["stl"]),
-                  trimesh.util.concatenate(list(placed.values())))
         area = float(sum(footprints[s.index][0] * footprints[s.index][1] for s in spots))
-        report.append({"plate": number, **files, "pieces": list(placed), "transforms": matrices,
-                       "bed_area_used_mm2": area,
-                       "bed_fraction": area / (float(bed[0]) * float(bed[1]))})
-    return report
+        entry = {"plate": number, "3mf": f"plate_{number}.3mf", "stl": f"plate_{number}.stl",
+                 "pieces": list(placed), "transforms": matrices, "bed_area_used_mm2": area,
+                 "bed_fraction": area / (float(bed[0]) * float(bed[1]))}
+        arranged.append((entry, placed))
+    return arranged
