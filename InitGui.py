@@ -71,16 +71,18 @@ def _add_preferences():
         FreeCAD.Console.PrintWarning("Chopper: no preferences page: %s\n" % error)
 
 
-def _log_to_the_report_view():
-    """The package's log in the Report view from the start: a document opened before the
-    workbench is first activated reports too."""
+def _connect_to_the_gui():
+    """From the start, not only once the workbench is activated (a document may be opened
+    before): the package's log goes to the Report view, and the document layer, which imports
+    nothing of the GUI, gives new and restored objects their view providers."""
     try:
-        from ChopperWorkbench.gui import report_view
+        from ChopperWorkbench.gui import report_view, view_providers
         report_view.install()
+        view_providers.register()
     except Exception as error:  # never keep FreeCAD from starting
         import FreeCAD
-        FreeCAD.Console.PrintWarning("Chopper: no messages in the Report view: %s\n" % error)
+        FreeCAD.Console.PrintWarning("Chopper: not connected to the GUI: %s\n" % error)
 
 
-_log_to_the_report_view()
+_connect_to_the_gui()
 _add_preferences()

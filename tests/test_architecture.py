@@ -1,5 +1,6 @@
 """The package's import graph, read from the source (every import statement, in functions too):
-the pure core imports nothing of cad, gui or FreeCAD, and has no import cycle."""
+the pure core imports nothing of cad, gui or FreeCAD, cad nothing of gui (nor the command line),
+and no module imports itself through others; and core/ writes no files."""
 
 import ast
 import os
@@ -78,16 +79,34 @@ def _cycles(graph):
     return found
 
 
-def test_the_core_imports_no_host_and_has_no_cycle():
+def _graph():
+    """{module: the package's modules it imports} for the whole package."""
+    modules = _modules()
+    return {name: _imports(name, path, modules)[0] for name, path in modules.items()}
+
+
+def test_the_core_imports_no_host():
     modules = _modules()
     core = {n: p for n, p in modules.items() if n.startswith("ChopperWorkbench.core")}
     assert len(core) > 15                        # the walk found the package
-    graph = {}
     for name, path in core.items():
         ours, others = _imports(name, path, modules)
         assert not [m for m in ours if not m.startswith("ChopperWorkbench.core")], name
         assert not set(others) & set(HOSTS), (name, set(others) & set(HOSTS))
-        graph[name] = ours
+
+
+def test_cad_imports_no_gui():
+    """The layers point down: gui → cad → core. The document layer gives objects their view
+    providers through cad.views, which the GUI fills in."""
+    upward = {name: sorted(m for m in ours if m.startswith(("ChopperWorkbench.gui",
+                                                            "ChopperWorkbench.cli")))
+              for name, ours in _graph().items() if name.startswith("ChopperWorkbench.cad")}
+    assert {name: up for name, up in upward.items() if up} == {}
+
+
+def test_the_package_has_no_import_cycle():
+    graph = _graph()
+    assert len(graph) > 40                       # the walk found the package
     assert _cycles(graph) == []
 
 

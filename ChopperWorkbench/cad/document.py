@@ -18,7 +18,7 @@ from ..core.part import prepare_mesh
 from ..core.objectives import default_weights
 from ..core.problem import AVOID_PENALTY, PREFER_PENALTY
 from ..core.search import SearchSettings, search
-from . import features, shapes
+from . import features, shapes, views
 
 logger = logging.getLogger(__name__)
 
@@ -697,7 +697,6 @@ def _add(doc, added, kind, name, proxy_class):
     added.append(obj)
     proxy_class(obj)
     if App.GuiUp:
-        from ..gui.view_providers import attach
-        attach(obj)
+        views.attach(obj)
     return obj
 

@@ -17,7 +17,7 @@ import FreeCAD as App
 import Part
 
 from ..core import joints as core_joints, printpose
-from . import joints, shapes
+from . import joints, shapes, views
 
 Z = App.Vector(0, 0, 1)
 # Joined pieces (with their connectors) each piece keeps for undo, redo and edits back
@@ -98,8 +98,7 @@ class Proxy:
         # A document written headless (the command line) has no view providers saved: give the
         # objects theirs when it is opened in the GUI.
         if App.GuiUp and obj.ViewObject is not None and obj.ViewObject.Proxy is None:
-            from ..gui.view_providers import attach
-            attach(obj)
+            views.attach(obj)
 
     def dumps(self):
         return {"type": self.TYPE}
@@ -270,10 +269,43 @@ class Piece(Proxy):
             return mesh if mesh is not None else shape
         from . import labels
         result, notes, removed, placed = labels.label_piece(
-            obj, shape, mesh, chop.LabelHeight.Value, chop.LabelDepth.Value, memo)
+            obj, shape, Piece.label_faces(obj), mesh, chop.LabelHeight.Value,
+            chop.LabelDepth.Value, memo)
         obj.LabelNotes, obj.LabelVolume = notes, removed
         obj.LabelOutlines = json.dumps(placed) if placed else ""
         return result
+
+    @staticmethod
+    def label_faces(obj):
+        """[(cut plane, outward normal, offset, text, connectors)] for the piece's cut faces, as
+        labels.label_piece debosses them: text "7→3" on the face of each cut, 7 this piece's
+        number and 3 that of the piece across the largest section it shares on that cut (just
+        "7" where the chop's sections say none); connectors: [(centre, circumradius, clearance,
+        peg)] of those on that cut (labels.keepouts)."""
+        from .labels import ARROW
+        chop = obj.Chop
+        planes = members(chop, CutPlane)
+        number = {p.Name: k for k, p in enumerate(members(chop, Piece), 1)}
+        leaves = plan_of(chop).leaves
+        leaf_number = {leaf: k for k, leaf in enumerate(leaves, 1)}
+        mine = leaves[number[obj.Name] - 1] if number.get(obj.Name, 0) <= len(leaves) else None
+        sections = json.loads(chop.Sections) if chop.Sections else []
+        found = []
+        for plane, (normal, offset) in zip(obj.Cuts, Piece.cut_faces(obj)):
+            cut = planes.index(plane) if plane in planes else None
+            across = [(s["area_mm2"], s["above"] if s["below"] == mine else s["below"])
+                      for s in sections if s["cut"] == cut and mine in (s["below"], s["above"])]
+            text = str(number[obj.Name])
+            if across:
+                other = leaf_number.get(max(across)[1])
+                text += f"{ARROW}{other}" if other else ""
+            # a dowel's hole is a hole on either piece, never a peg
+            connectors = [(tuple(Connector.placement(c).Base), c.Circumradius.Value,
+                           c.Clearance.Value,
+                           Connector.role(c, obj) == "male" and c.Type != "Dowel")
+                          for c in obj.Connectors if c.Cut == plane]
+            found.append((plane, normal, offset, text, connectors))
+        return found
 
     @staticmethod
     def steps(obj):
@@ -281,6 +313,16 @@ class Piece(Proxy):
         if len(obj.Cuts) != len(obj.Sides):
             raise shapes.ShapeError(f"{obj.Label}: Cuts and Sides differ in length")
         return [(*CutPlane.plane(cut), side) for cut, side in zip(obj.Cuts, obj.Sides)]
+
+    @staticmethod
+    def cut_faces(obj):
+        """[(outward normal (3,), offset)] of the piece's cut planes: n·x = offset on the plane,
+        the normal pointing out of the piece."""
+        faces = []
+        for normal, offset, side in Piece.steps(obj):
+            sign = 1.0 if side < 0 else -1.0           # side −1 keeps n·x ≤ d: out is +n
+            faces.append((sign * np.asarray(normal, float), sign * offset))
+        return faces
 
     @staticmethod
     def known_frames(obj):

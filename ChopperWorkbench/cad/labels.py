@@ -331,52 +331,21 @@ def _mesh_prism(normal, offset, outline, top, bottom):
     return prism.transform(np.column_stack([u, v, n, origin + bottom * n]))
 
 
-ARROW = "\u2192"
+ARROW = "\u2192"       # "7→3": piece 7, joined to piece 3 across this face
 
 
-def texts(piece):
-    """[(cut plane, outward normal, offset, text)] for the piece's cut faces: "7→3" on the face of
-    each cut, 7 this piece's number and 3 that of the piece across the largest section it shares
-    on that cut (just "7" where the chop's sections say none)."""
-    import json
-    from . import document, features, printing
-    chop = piece.Chop
-    pieces = document.pieces_of(chop)
-    planes = document.planes_of(chop)
-    number = {p.Name: k for k, p in enumerate(pieces, 1)}
-    leaves = features.plan_of(chop).leaves
-    leaf_number = {leaf: k for k, leaf in enumerate(leaves, 1)}
-    mine = leaves[number[piece.Name] - 1] if number.get(piece.Name, 0) <= len(leaves) else None
-    sections = json.loads(chop.Sections) if chop.Sections else []
-    found = []
-    for plane, (normal, offset) in zip(piece.Cuts, printing.cut_faces(piece)):
-        cut = planes.index(plane) if plane in planes else None
-        across = [(s["area_mm2"], s["above"] if s["below"] == mine else s["below"])
-                  for s in sections if s["cut"] == cut and mine in (s["below"], s["above"])]
-        text = str(number[piece.Name])
-        if across:
-            other = leaf_number.get(max(across)[1])
-            text += f"{ARROW}{other}" if other else ""
-        found.append((plane, normal, offset, text))
-    return found
-
-
-def keepouts(piece, plane, normal, offset):
-    """Discs (u, v) around the connectors on that cut plane: their holes or pegs with clearance
-    (a key: round its length), which a label must stay MinWall clear of."""
-    from . import features
+def keepouts(normal, offset, connectors):
+    """Discs (u, v) around the connectors on a cut plane, [(centre (3,) mm, circumradius,
+    clearance, peg: bool)]: their holes or pegs with clearance (a key: round its length), which
+    a label must stay MinWall clear of."""
     frame = plane_frame(normal, offset)
     discs = []
-    for c in piece.Connectors:
-        if c.Cut != plane:
-            continue
-        centre = _to_uv([tuple(features.Connector.placement(c).Base)], frame)[0]
+    for centre, radius, clearance, peg in connectors:
         # a peg's footprint is its own size; a socket, groove or hole (a dowel's, on either
         # piece) is a clearance larger: rounded up to KEEPOUT_STEP_MM, so that an edit of the
         # clearance by a tenth leaves the labels where they were, and their cuts with them
-        peg = features.Connector.role(c, piece) == "male" and c.Type != "Dowel"
-        grown = 0.0 if peg else math.ceil(c.Clearance.Value / KEEPOUT_STEP_MM) * KEEPOUT_STEP_MM
-        discs.append(shapely.Point(centre).buffer(c.Circumradius.Value + grown))
+        grown = 0.0 if peg else math.ceil(clearance / KEEPOUT_STEP_MM) * KEEPOUT_STEP_MM
+        discs.append(shapely.Point(_to_uv([tuple(centre)], frame)[0]).buffer(radius + grown))
     return discs
 
 
@@ -394,10 +363,12 @@ def _memoized(memo, key, make):
     return memo[key]
 
 
-def label_piece(piece, shape, mesh=None, height=MAX_HEIGHT_MM, depth=DEPTH_MM, memo=None):
+def label_piece(piece, shape, faces, mesh=None, height=MAX_HEIGHT_MM, depth=DEPTH_MM,
+                memo=None):
     """The piece's shape (or ``mesh``, a trimesh, for a mesh piece) with a label debossed into
-    each of its cut faces (texts), clear of connectors and edges by the chop's MinWall and with
-    at least MinWall of material behind it; returns (shape or mesh, notes, removed volume mm³,
+    each of its cut ``faces`` ([(cut plane, outward normal, offset, text, connectors on it)]:
+    features.Piece.label_faces), clear of connectors (keepouts) and edges by the chop's MinWall
+    and with at least MinWall of material behind it; returns (shape or mesh, notes, removed volume mm³,
     placed), placed: per label {"text", "frame": [origin, u, v, n], "depth", "lift",
     "polygons": [[outer ring, hole rings…]]} (chop.scad cuts the same). A label without room is
     a note ("Cut 2: skipped: …"), never an error. Each label keeps MinWall from its own face's
@@ -409,7 +380,7 @@ def label_piece(piece, shape, mesh=None, height=MAX_HEIGHT_MM, depth=DEPTH_MM, m
     if mesh is not None:
         memo = None
     notes, found = [], []
-    for plane, normal, offset, text in texts(piece):
+    for plane, normal, offset, text, connectors in faces:
         try:
             plane_key = (*map(float, normal), float(offset))
             region = _memoized(memo, ("region", plane_key), lambda: (
@@ -417,7 +388,7 @@ def label_piece(piece, shape, mesh=None, height=MAX_HEIGHT_MM, depth=DEPTH_MM, m
                 else cut_face_region(shape, normal, offset)))
             if region.is_empty:
                 continue        # an earlier cut's plane that this piece does not reach
-            discs = keepouts(piece, plane, normal, offset)
+            discs = keepouts(normal, offset, connectors)
             outline, size = _memoized(
                 memo, ("place", region.wkb, tuple(d.wkb for d in discs), text, wall, height),
                 lambda: place(region, discs, text, wall, max_height=max(height, MIN_HEIGHT_MM)))

@@ -27,16 +27,6 @@ def piece_triangles(obj, deflection=None):
     return shapes.tessellate_faces(obj.Shape, deflection or shapes.search_deflection(obj.Shape))
 
 
-def cut_faces(piece):
-    """[(outward normal (3,), offset)] of the piece's cut planes: n·x = offset on the plane, the
-    normal pointing out of the piece."""
-    faces = []
-    for normal, offset, side in features.Piece.steps(piece):
-        sign = 1.0 if side < 0 else -1.0           # side −1 keeps n·x ≤ d: out is +n
-        faces.append((sign * np.asarray(normal, float), sign * offset))
-    return faces
-
-
 def peg_directions(piece):
     """(k, 3): the directions the pegs and keys this piece carries point out of it."""
     return np.array([list(features.Connector.placement(c).Rotation.multVec(features.Z))
@@ -80,7 +70,7 @@ def print_poses(chop):
         deflection = None if isinstance(piece.Proxy, features.MeshPiece) \
             else shapes.search_deflection(piece.Shape)
         vertices, faces, face_of = piece_triangles(piece, deflection)
-        cuts = cut_faces(piece)
+        cuts = features.Piece.cut_faces(piece)
         plain_rotation = features.Piece.print_rotation(piece)
         measure = None if deflection is None else functools.partial(
             _extents, piece.Shape, deflection)

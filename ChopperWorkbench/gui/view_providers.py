@@ -4,6 +4,7 @@ own colour. Documents store these classes by module path: never rename them."""
 
 import colorsys
 
+from ..cad import views
 from .qt import run_modal
 
 
@@ -119,6 +120,12 @@ def attach(obj):
         # (A dowel's pin is a piece to print: document.py shows it.)
         obj.ViewObject.ShapeColor = (0.35, 0.35, 0.4)
         obj.ViewObject.Visibility = False
+
+
+def register():
+    """Have the document layer (cad.views) give new and restored objects their view providers:
+    called once when FreeCAD's GUI starts (InitGui.py)."""
+    views.register(attach)
 
 
 def _serial(name):
