@@ -204,8 +204,8 @@ def _parser():
     talk = chop.add_mutually_exclusive_group()
     talk.add_argument("--quiet", action="store_true", help="print nothing but errors")
     talk.add_argument("--verbose", action="store_true",
-                      help="also print the library's debug detail (search, connectors, files "
-                      "written) on stderr")
+                      help="also print the library's debug detail on stderr (the search's "
+                      "size and plan, each file written)")
     return parser
 
 
