@@ -43,7 +43,7 @@ class ChopperWorkbench(FreeCADGui.Workbench):
         # once, in the Report view, what is missing and how to install it.
         missing = install.missing_python_packages()
         if missing:
-            FreeCAD.Console.PrintWarning(install.missing_message(missing) + "\n")
+            install.logger.warning(install.missing_message(missing))
 
     def GetClassName(self):
         return "Gui::PythonWorkbench"
@@ -71,4 +71,18 @@ def _add_preferences():
         FreeCAD.Console.PrintWarning("Chopper: no preferences page: %s\n" % error)
 
 
+def _connect_to_the_gui():
+    """From the start, not only once the workbench is activated (a document may be opened
+    before): the package's log goes to the Report view, and the document layer, which imports
+    nothing of the GUI, gives new and restored objects their view providers."""
+    try:
+        from ChopperWorkbench.gui import report_view, view_providers
+        report_view.install()
+        view_providers.register()
+    except Exception as error:  # never keep FreeCAD from starting
+        import FreeCAD
+        FreeCAD.Console.PrintWarning("Chopper: not connected to the GUI: %s\n" % error)
+
+
+_connect_to_the_gui()
 _add_preferences()

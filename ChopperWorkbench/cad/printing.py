@@ -27,16 +27,6 @@ def piece_triangles(obj, deflection=None):
     return shapes.tessellate_faces(obj.Shape, deflection or shapes.search_deflection(obj.Shape))
 
 
-def cut_faces(piece):
-    """[(outward normal (3,), offset)] of the piece's cut planes: n·x = offset on the plane, the
-    normal pointing out of the piece."""
-    faces = []
-    for normal, offset, side in features.Piece.steps(piece):
-        sign = 1.0 if side < 0 else -1.0           # side −1 keeps n·x ≤ d: out is +n
-        faces.append((sign * np.asarray(normal, float), sign * offset))
-    return faces
-
-
 def peg_directions(piece):
     """(k, 3): the directions the pegs and keys this piece carries point out of it."""
     return np.array([list(features.Connector.placement(c).Rotation.multVec(features.Z))
@@ -80,7 +70,7 @@ def print_poses(chop):
         deflection = None if isinstance(piece.Proxy, features.MeshPiece) \
             else shapes.search_deflection(piece.Shape)
         vertices, faces, face_of = piece_triangles(piece, deflection)
-        cuts = cut_faces(piece)
+        cuts = features.Piece.cut_faces(piece)
         plain_rotation = features.Piece.print_rotation(piece)
         measure = None if deflection is None else functools.partial(
             _extents, piece.Shape, deflection)
@@ -139,12 +129,12 @@ def print_mesh(obj, matrix):
 def write_plates(chop, folder, poses, spacing=PLATE_SPACING_MM, margin=PLATE_MARGIN_MM):
     """plate_N.3mf and plate_N.stl in ``folder`` (made here) for the pieces and pins in their
     print poses; returns the report's "plates" entry."""
-    from ..core import plates
+    from . import writers
     os.makedirs(folder, exist_ok=True)
     meshes = [print_mesh(p.obj, print_transform(p.obj, p.pose.rotation)) for p in poses]
     bed = features.Chop.printer(chop)[:2]
-    written = plates.write_plates(folder, meshes, bed, spacing, margin,
-                                  names=[p.obj.Label for p in poses])
+    written = writers.write_plates(folder, meshes, bed, spacing, margin,
+                                 names=[p.obj.Label for p in poses])
     return {"bed_mm": bed.tolist(), "spacing_mm": spacing, "margin_mm": margin,
             "folder": os.path.basename(folder), "plates": written}
 
@@ -223,7 +213,7 @@ def write_assembly_sheet(chop, folder, poses, title):
     """assembly.svg and assembly.html in ``folder``: the exploded pieces (their triangles from
     ``poses``) with their numbers and the table of assembly_steps. Returns the report's
     "assembly" entry."""
-    from ..core import assembly_sheet
+    from . import writers
     moved = explode_offsets(chop)
     triangles = {p.obj.Name: p.triangles for p in poses}
     pieces = []
@@ -232,7 +222,7 @@ def write_assembly_sheet(chop, folder, poses, title):
         pieces.append({"number": number, "label": piece.Label, "vertices": vertices,
                        "faces": faces, "offset": moved[piece.Name]})
     steps = assembly_steps(chop, sections_of(chop))
-    svg, html = assembly_sheet.write_sheet(folder, pieces, steps, title)
+    svg, html = writers.write_sheet(folder, pieces, steps, title)
     return {"svg": svg, "html": html, "steps": steps}
 
 
