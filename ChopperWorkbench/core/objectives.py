@@ -360,20 +360,22 @@ def symmetry_samples(cuts, rows):
 
 
 class Support(Objective):
-    """f_support = Σ_P S(P) / V over the parts that fit, S(P) the support volume (mm³) P needs
-    on the best face of its box (Part.support), V the model's volume: support as much as an
+    """f_support = Σ_P S(P) / V over the parts, S(P) the support volume (mm³) P needs on the best
+    face of its box or a cut face (Part.support), V the model's volume: support as much as an
     average piece's volume costs α_support parts. Not ours but the slicer's judgement: a piece
-    that fits the printer only tilted stands on an edge with half its faces overhanging.
-    Unknown before the cut is made, so a candidate's lower bound is 0: it ranks the trees the
-    beam grows."""
+    that fits the printer only tilted stands on an edge with half its faces overhanging. A part
+    that does not fit yet counts what it would need whole: counting only the parts that fit
+    made trees that leave parts too big look cheap, and the beam shaved slivers off one
+    part for 18 steps (a rocker arm: 149 s, where 3 steps and 25 s did before the support
+    term). Unknown before the cut is made, so
+    a candidate's lower bound is 0: it ranks the trees the beam grows."""
     name = "support"
 
     def batch(self, problem, b):
         return np.zeros(b.m)
 
     def tree(self, problem, tree):
-        return sum(tree.parts[i].support(problem) for i in tree.leaves
-                   if tree.parts[i].fits) / problem.volume
+        return sum(tree.parts[i].support(problem) for i in tree.leaves) / problem.volume
 
 
 ALL_OBJECTIVES = (PartCount(), Utilization(), Fragility(), Connector(), Seam(), Symmetry(),

@@ -56,18 +56,21 @@ class Part:
 
     def support(self, problem):
         """mm³ of support the part needs printed on a face of its box or on one of its cut
-        faces, whichever fitting pose needs least (core.printpose.frame_support, cut_face_support;
-        inf when none fits), made when first asked. The cut faces count: a piece of a scan has
-        no other flat face, and its box, tilted to fit, lays it on an edge."""
+        faces, whichever pose needs least (core.printpose.frame_support, cut_face_support):
+        among the poses that fit the printer when the part fits it (inf when none does), else
+        among them all (what its pieces will need, roughly: cutting it further is not free of
+        support). Made when first asked. The cut faces count: a piece of a scan has no other
+        flat face, and its box, tilted to fit, lays it on an edge."""
         if getattr(self, "_support", None) is None:
             from . import printpose
             tri = printpose.Triangles(self.mesh.vertices, self.mesh.faces)
+            printer = problem.printer if self.fits else None
             self._support = min(
-                printpose.frame_support(tri, self.frame, self.extents, problem.printer,
+                printpose.frame_support(tri, self.frame, self.extents, printer,
                                         problem.overhang_deg)[0],
                 printpose.cut_face_support(tri, [-side * np.asarray(normal, float)
                                                  for normal, _, side in self.cell],
-                                           problem.printer, problem.overhang_deg))
+                                           printer, problem.overhang_deg))
         return self._support
 
     def seam_penalty(self, problem):

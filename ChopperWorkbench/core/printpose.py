@@ -148,12 +148,12 @@ def search_cost(tri, pose):
 def frame_support(tri, frame, extents, printer, overhang_deg=OVERHANG_DEG):
     """(search_cost mm³, down (3,)) of the best of the six poses that lay a box ``frame``
     (rows: axes) of ``extents`` on the printer with a face of it on the bed, among those the box
-    fits in; (inf, None) when it fits in none."""
-    printer = np.asarray(printer, float)
+    fits in (all six when ``printer`` is None); (inf, None) when it fits in none."""
     best = (np.inf, None)
     for axis in range(3):
         bed = np.sort(np.delete(np.asarray(extents, float), axis))
-        if extents[axis] > printer[2] + 1e-6 or np.any(bed > np.sort(printer[:2]) + 1e-6):
+        if printer is not None and (extents[axis] > printer[2] + 1e-6
+                                    or np.any(bed > np.sort(printer[:2]) + 1e-6)):
             continue
         for sign in (1.0, -1.0):
             down = sign * np.asarray(frame[axis], float)
@@ -169,8 +169,8 @@ def frame_support(tri, frame, extents, printer, overhang_deg=OVERHANG_DEG):
 
 def cut_face_support(tri, downs, printer, overhang_deg=OVERHANG_DEG):
     """search_cost (mm³) of the best pose among those that rest the piece on one of ``downs``
-    (outward normals of its cut faces) and fit the printer (either turn in the bed's plane);
-    inf when none does."""
+    (outward normals of its cut faces) and fit the printer (either turn in the bed's plane; any
+    pose when ``printer`` is None); inf when none does."""
     best = np.inf
     for down in downs:
         rotation = rotation_down(down, tri.vertices)
