@@ -11,12 +11,13 @@ from . import obb
 
 # The search's seconds on one core: SECONDS_FIXED + per candidate row (one normal's offsets
 # across one part of one tree of the beam) SECONDS_PER_ROW + SECONDS_PER_ROW_TRIANGLE × the
-# model's triangles. Fitted to the 26 cases of the corpus that chop (bench/corpus.json at
-# 6950c9e, 2 cores): 24 of them within 2×; the two under are models that need more pieces than
-# their box says (a shoe rack: 16 pieces where the box spans 4 printers).
-SECONDS_FIXED = 0.2
-SECONDS_PER_ROW = 0.01
-SECONDS_PER_ROW_TRIANGLE = 1.2e-7
+# model's triangles. Fitted to the 26 corpus cases that chop (`make corpus`, 2 cores): within
+# 2× on 24; under are models that need more pieces than their box says (a shoe rack: 16 where
+# the box spans 4 printers), over the smallest. A fit to an earlier run of the same cases was
+# within 2× of this run on 18: the same machine ran the same search up to 2× slower that day.
+SECONDS_FIXED = 0.4
+SECONDS_PER_ROW = 0.0226
+SECONDS_PER_ROW_TRIANGLE = 3.85e-7
 
 
 class ModelSize:
