@@ -269,7 +269,7 @@ def test_a_part_is_judged_for_support_on_its_cut_faces_too():
     part = Part(dome, float(dome.volume), 1, frame, 0, extents, cell=(((0, 0, 1), 0.0, 1),))
     problem = SimpleNamespace(printer=(200.0, 200.0, 200.0), overhang_deg=40.0)
     tri = printpose.Triangles(dome.vertices, dome.faces)
-    on_the_box = printpose.frame_support(tri, frame, extents, problem.printer, 40.0)[0]
+    on_the_box = printpose.frame_support(tri, frame, extents, problem.printer, 40.0)
     assert on_the_box > 0.01 * dome.volume
     assert part.support(problem) < 1e-6 * dome.volume
 

@@ -67,7 +67,7 @@ class Part:
             printer = problem.printer if self.fits else None
             self._support = min(
                 printpose.frame_support(tri, self.frame, self.extents, printer,
-                                        problem.overhang_deg)[0],
+                                        problem.overhang_deg),
                 printpose.cut_face_support(tri, [-side * np.asarray(normal, float)
                                                  for normal, _, side in self.cell],
                                            printer, problem.overhang_deg))

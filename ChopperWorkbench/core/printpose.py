@@ -146,10 +146,10 @@ def search_cost(tri, pose):
 
 
 def frame_support(tri, frame, extents, printer, overhang_deg=OVERHANG_DEG):
-    """(search_cost mm³, down (3,)) of the best of the six poses that lay a box ``frame``
-    (rows: axes) of ``extents`` on the printer with a face of it on the bed, among those the box
-    fits in (all six when ``printer`` is None); (inf, None) when it fits in none."""
-    best = (np.inf, None)
+    """search_cost (mm³) of the best of the six poses that lay a box ``frame`` (rows: axes) of
+    ``extents`` on the printer with a face of it on the bed, among those the box fits in (all
+    six when ``printer`` is None); inf when it fits in none."""
+    best = np.inf
     for axis in range(3):
         bed = np.sort(np.delete(np.asarray(extents, float), axis))
         if printer is not None and (extents[axis] > printer[2] + 1e-6
@@ -161,9 +161,7 @@ def frame_support(tri, frame, extents, printer, overhang_deg=OVERHANG_DEG):
             rotation = np.stack([a, b, -down])
             if np.linalg.det(rotation) < 0:
                 rotation[0] = -rotation[0]
-            cost = search_cost(tri, evaluate(tri, rotation, overhang_deg=overhang_deg))
-            if cost < best[0]:
-                best = (cost, down)
+            best = min(best, search_cost(tri, evaluate(tri, rotation, overhang_deg=overhang_deg)))
     return best
 
 
